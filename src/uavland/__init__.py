@@ -1,0 +1,24 @@
+"""uavland: learn to land a PX4 quadrotor on a platform with reinforcement learning.
+
+A reproduction, as installable software, of Jiang & Song, "A Deep Reinforcement Learning Strategy
+for UAV Autonomous Landing on a Platform" (ROS-RL). ``import uavland`` registers the Gymnasium
+environment ``uavland/Landing-v0``.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from uavland.task.landing import LandingParams
+
+__version__ = "0.1.0"
+
+ENV_ID = "uavland/Landing-v0"
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="uavland.envs.gym_env:LandingEnv",
+        vector_entry_point="uavland.envs.vector:LandingVectorEnv",
+        max_episode_steps=LandingParams().max_steps,
+    )
+
+__all__ = ["ENV_ID", "LandingParams", "__version__"]

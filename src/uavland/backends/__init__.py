@@ -1,0 +1,1 @@
+"""Backends: where the vehicle lives. Each implements ``uavland.backends.base.Backend``."""

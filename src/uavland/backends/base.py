@@ -1,0 +1,37 @@
+"""The one interface between the landing task and a vehicle.
+
+A backend owns one vehicle and offers three things: put it hovering at a world position, hold a
+world-frame velocity setpoint for one control step, and report its position and velocity. The
+task (``uavland.task.landing``) needs nothing else, so the embedded simulator, MuJoCo and a
+ROS/MAVROS vehicle are interchangeable behind ``uavland.envs.LandingEnv``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class BackendError(RuntimeError):
+    """The vehicle could not do what was asked (it stopped answering, refused a mode...)."""
+
+
+@runtime_checkable
+class Backend(Protocol):
+    #: Seconds of vehicle time per control step (0.1 s: the paper's 10 Hz).
+    control_dt: float
+
+    def reset(self, position: np.ndarray) -> None:
+        """Bring the vehicle to a hover at ``position`` (world ENU, m) with zero velocity.
+
+        A simulator may place it there; a real or PX4-simulated vehicle flies there."""
+
+    def step(self, velocity_setpoint: np.ndarray) -> None:
+        """Hold ``velocity_setpoint`` (world ENU, m/s; yaw held at 0) for one control step."""
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position (m) and velocity (m/s) of the vehicle, world ENU, as float32 arrays."""
+
+    def close(self) -> None:
+        """Release what the backend holds (processes, connections)."""

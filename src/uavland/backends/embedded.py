@@ -1,0 +1,182 @@
+"""The embedded simulator: the iris as a 6-DoF rigid body under its PX4 cascade, in pure JAX.
+
+One ``control_step`` is one agent step (0.1 s): the velocity setpoint is held while the flight
+controller, motors and rigid body advance ``control_dt / physics_dt`` substeps of 4 ms (Gazebo's
+default world step). Everything is a pure function of ``(SimParams, SimState)``: ``jax.vmap`` it
+for a batch of vehicles, ``jax.jit`` it inside a training loop.
+
+The world has gravity and a flat ground at z = 0 (spring-damper contact with friction); the
+landing platform has no collision, as in the paper, so it is not part of the physics.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from uavland.struct import pytree_dataclass
+from uavland.vehicle import geometry, motors, px4
+from uavland.vehicle.iris import IrisParams
+from uavland.vehicle.px4 import ControllerState, PX4Params
+
+#: Ground contact: stiffness so the weight compresses it ~1 cm, critically damped, with viscous
+#: friction and rotational damping while on the ground (the iris rests on its landing gear).
+GROUND_STIFFNESS = 1500.0  # N/m
+GROUND_DAMPING = 100.0  # N s/m
+GROUND_FRICTION = 5.0  # N s/m
+GROUND_ANGULAR_DAMPING = 0.5  # N m s/rad
+
+
+@pytree_dataclass(static=("physics_dt", "control_dt"))
+class SimParams:
+    iris: IrisParams = IrisParams()
+    px4: PX4Params = PX4Params()
+    physics_dt: float = 0.004  # s, Gazebo's default max_step_size
+    control_dt: float = 0.1  # s, the paper's 10 Hz agent rate
+
+    @property
+    def substeps(self) -> int:
+        n = round(self.control_dt / self.physics_dt)
+        if n < 1 or abs(n * self.physics_dt - self.control_dt) > 1e-9:
+            raise ValueError(
+                f"control_dt={self.control_dt} must be a whole multiple of physics_dt={self.physics_dt}"
+            )
+        return n
+
+
+@pytree_dataclass
+class SimState:
+    position: jnp.ndarray  # (3,) m, world ENU, body origin
+    velocity: jnp.ndarray  # (3,) m/s, world
+    attitude: jnp.ndarray  # (4,) quaternion (w, x, y, z), body FLU -> world
+    body_rates: jnp.ndarray  # (3,) rad/s, body frame
+    rotor_speeds: jnp.ndarray  # (4,) rad/s
+    controller: ControllerState
+    time: jnp.ndarray  # () s of simulated time since reset
+
+
+def hover_at(params: SimParams, position: jnp.ndarray) -> SimState:
+    """A vehicle hovering level at ``position`` with zero velocity, rotors at hover speed."""
+    zeros = jnp.zeros(3, dtype=jnp.float32)
+    hover = params.iris.hover_rotor_speed * jnp.ones(4, dtype=jnp.float32)
+    return SimState(
+        position=jnp.asarray(position, dtype=jnp.float32),
+        velocity=zeros,
+        attitude=geometry.identity(),
+        body_rates=zeros,
+        rotor_speeds=hover,
+        controller=px4.initial_state(zeros, zeros),
+        time=jnp.zeros((), dtype=jnp.float32),
+    )
+
+
+def _ground_contact(position, velocity, body_rates):
+    """Force (world) and moment (body) from the ground at z = 0."""
+    depth = jnp.maximum(-position[2], 0.0)
+    in_contact = depth > 0.0
+    normal = jnp.where(in_contact, GROUND_STIFFNESS * depth - GROUND_DAMPING * velocity[2], 0.0)
+    normal = jnp.maximum(normal, 0.0)  # the ground pushes, never pulls
+    friction = jnp.where(in_contact, -GROUND_FRICTION * velocity[:2], 0.0)
+    moment = jnp.where(in_contact, -GROUND_ANGULAR_DAMPING * body_rates, 0.0)
+    return jnp.concatenate([friction, normal[None]]), moment
+
+
+def physics_substep(
+    params: SimParams,
+    mixer: jnp.ndarray,
+    state: SimState,
+    velocity_sp: jnp.ndarray,
+    armed: jnp.ndarray,
+) -> SimState:
+    """One physics step: flight controller, motors, forces, rigid body (semi-implicit Euler)."""
+    iris, gains, dt = params.iris, params.px4, params.physics_dt
+    ctrl = state.controller
+    acceleration = (state.velocity - ctrl.previous_velocity) / dt
+    angular_acceleration = (state.body_rates - ctrl.previous_rates) / dt
+
+    thrust, vel_int = px4.velocity_control(
+        gains, iris.hover_thrust, iris.gravity, ctrl.velocity_integral,
+        px4.limit_velocity_setpoint(gains, velocity_sp), state.velocity, acceleration, dt,
+    )  # fmt: skip
+    attitude_sp, collective = px4.thrust_to_attitude(thrust)
+    rate_sp = px4.attitude_control(gains, state.attitude, attitude_sp)
+    torque, rate_int = px4.rate_control(
+        gains, ctrl.rate_integral, rate_sp, state.body_rates, angular_acceleration, dt
+    )
+    commands = px4.mix(mixer, torque, collective) * armed
+    # Disarmed, the controller does not integrate (PX4 resets its integrators until armed).
+    vel_int = vel_int * armed
+    rate_int = rate_int * armed
+
+    rotor_speeds = motors.lag(iris, state.rotor_speeds, motors.speed_reference(iris, commands), dt)
+    body_velocity = geometry.rotate_inverse(state.attitude, state.velocity)
+    rotor_force, rotor_moment = motors.wrench(iris, rotor_speeds, body_velocity, state.body_rates)
+    ground_force, ground_moment = _ground_contact(state.position, state.velocity, state.body_rates)
+
+    force = geometry.rotate(state.attitude, rotor_force) + ground_force + jnp.array([0.0, 0.0, -iris.weight])
+    velocity = state.velocity + force / iris.mass * dt
+    inertia = jnp.asarray(iris.inertia, dtype=jnp.float32)
+    moment = rotor_moment + ground_moment - jnp.cross(state.body_rates, inertia * state.body_rates)
+    body_rates = state.body_rates + moment / inertia * dt
+
+    return SimState(
+        position=state.position + velocity * dt,
+        velocity=velocity,
+        attitude=geometry.integrate(state.attitude, body_rates, dt),
+        body_rates=body_rates,
+        rotor_speeds=rotor_speeds,
+        controller=ControllerState(vel_int, rate_int, state.velocity, state.body_rates),
+        time=state.time + dt,
+    )
+
+
+def control_step(
+    params: SimParams,
+    state: SimState,
+    velocity_sp: jnp.ndarray,
+    position_sp: jnp.ndarray | None = None,
+    armed: bool | jnp.ndarray = True,
+) -> SimState:
+    """Hold a setpoint for one control step (``control_dt``) and advance the vehicle.
+
+    ``velocity_sp`` is a world-frame velocity setpoint (m/s); with ``position_sp`` it is a
+    feed-forward added to PX4's position P controller, re-evaluated at every physics step
+    (PX4's offboard position mode). ``armed=False`` stops the motors."""
+    mixer = px4.mixer_matrix(params.iris)
+    velocity_sp = jnp.asarray(velocity_sp, dtype=jnp.float32)
+    armed = jnp.asarray(armed, dtype=jnp.float32)
+
+    def substep(_, s: SimState) -> SimState:
+        sp = velocity_sp
+        if position_sp is not None:
+            sp = sp + px4.position_control(params.px4, jnp.asarray(position_sp, jnp.float32), s.position)
+        return physics_substep(params, mixer, s, sp, armed)
+
+    return jax.lax.fori_loop(0, params.substeps, substep, state)
+
+
+class EmbeddedBackend:
+    """The embedded simulator behind the ``Backend`` interface (one vehicle, numpy in and out).
+
+    ``uavland.envs`` uses the fused functions of ``uavland.envs.functional`` for this simulator
+    instead (one compiled call per agent step); this class is for code written against the
+    generic interface, and is the reference the other backends are checked against."""
+
+    def __init__(self, params: SimParams | None = None):
+        self.params = params or SimParams()
+        self.control_dt = self.params.control_dt
+        self._step = jax.jit(control_step)
+        self.state = hover_at(self.params, jnp.zeros(3))
+
+    def reset(self, position) -> None:
+        self.state = hover_at(self.params, jnp.asarray(position, dtype=jnp.float32))
+
+    def step(self, velocity_setpoint) -> None:
+        self.state = self._step(self.params, self.state, jnp.asarray(velocity_setpoint, jnp.float32))
+
+    def read(self):
+        position, velocity = jax.device_get((self.state.position, self.state.velocity))
+        return np.asarray(position), np.asarray(velocity)
+
+    def close(self) -> None:
+        pass

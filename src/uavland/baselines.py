@@ -1,0 +1,41 @@
+"""Policies to hold a learned one against: doing nothing, and a classical PD landing controller.
+
+A policy here maps one observation ``[px, py, pz, vx, vy, vz]`` (or a batch, leading axis) to an
+action in [-1, 1]^2, in numpy or JAX alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def zero_action(obs):
+    """Never steer: the vehicle descends straight down from wherever it starts."""
+    return obs[..., :2] * 0.0
+
+
+@dataclass(frozen=True)
+class PDLandingController:
+    """The "classic technology" of the paper: a PD law on horizontal position.
+
+    Commands the horizontal velocity ``-kp * p - kd * v`` (m/s), scaled into the action range by
+    the task's ``max_horizontal_speed`` and clipped. The gains were tuned by hand on the embedded
+    simulator (README, "Baselines"); PX4's own position controller uses kp = 0.95 (MPC_XY_P).
+    """
+
+    kp: float = 1.5  # (m/s) per m
+    kd: float = 0.3  # (m/s) per (m/s)
+    max_horizontal_speed: float = 3.0  # m/s, must match the task's
+
+    def __call__(self, obs):
+        command = -self.kp * obs[..., :2] - self.kd * obs[..., 3:5]
+        xp = np if isinstance(obs, np.ndarray) else _jnp()
+        return xp.clip(command / self.max_horizontal_speed, -1.0, 1.0)
+
+
+def _jnp():
+    import jax.numpy as jnp
+
+    return jnp

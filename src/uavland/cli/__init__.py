@@ -1,0 +1,1 @@
+"""The ``uavland`` command: one module per subcommand group, registered in ``main.COMMANDS``."""

@@ -1,0 +1,180 @@
+"""``uavland/Landing-v0``: the landing task as a Gymnasium environment.
+
+A thin shell (the Brax/Gymnax pattern): it holds a state and calls pure functions. On the
+embedded simulator one ``step`` is one compiled call of ``uavland.envs.functional.step``; on any
+other backend (``uavland.backends.base.Backend``) the shell drives the backend and computes the
+task with the same ``uavland.task.landing`` functions.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from uavland.backends.base import Backend
+from uavland.envs import functional
+from uavland.struct import from_mapping
+from uavland.task import landing
+
+_reset_to = jax.jit(functional.reset_to)
+_step = jax.jit(functional.step)
+_sample_start = jax.jit(landing.sample_start)
+_observe = jax.jit(landing.observe)
+_start_task = jax.jit(landing.start)
+_transition = jax.jit(landing.transition)
+_setpoint = jax.jit(landing.velocity_setpoint)
+
+#: Bound of each observation component in the space (generous: the task never gets there).
+OBSERVATION_BOUND = 100.0
+
+
+def observation_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (landing.OBSERVATION_SIZE,), np.float32)
+
+
+def action_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-1.0, 1.0, (landing.ACTION_SIZE,), np.float32)
+
+
+def task_params(task: landing.LandingParams | dict | None, options: dict[str, Any]) -> landing.LandingParams:
+    """The task's parameters from a ``LandingParams``, a dict, and/or keyword options."""
+    if isinstance(task, landing.LandingParams):
+        base = {f: getattr(task, f) for f in task.__dataclass_fields__}
+    else:
+        base = dict(task or {})
+    base.update(options)
+    return from_mapping(landing.LandingParams, base, "task")
+
+
+def check_action(action, n: int | None = None) -> np.ndarray:
+    """Reject NaN, infinite, wrongly shaped or out-of-range actions with a clear error.
+
+    Out-of-range actions are rejected, not clipped: on a real vehicle an action outside [-1, 1]
+    is a bug in the policy, and silently clipping it hides that. Clip in your agent if you add
+    exploration noise (SB3 and our agents do)."""
+    a = np.asarray(action, dtype=np.float32)
+    shape = (landing.ACTION_SIZE,) if n is None else (n, landing.ACTION_SIZE)
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {a.shape}: {action!r}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    if np.any(np.abs(a) > 1.0):
+        raise ValueError(f"action components must lie in [-1, 1], got {action!r}")
+    return a
+
+
+def check_start(start) -> np.ndarray:
+    s = np.asarray(start, dtype=np.float32)
+    if s.shape != (3,) or not np.all(np.isfinite(s)):
+        raise ValueError(f"options['start'] must be a finite world position [x, y, z] in m, got {start!r}")
+    return s
+
+
+def _python_info(info: dict) -> dict:
+    return {k: (bool(v) if np.asarray(v).dtype == bool else float(v)) for k, v in info.items()}
+
+
+class LandingEnv(gym.Env):
+    """Land the iris on the platform (SPEC section 1).
+
+    Args:
+        backend: ``"embedded"`` (default), ``"mujoco"``, ``"ros"``, or a ``Backend`` instance.
+        render_mode: ``None`` or ``"rgb_array"`` (a 3-D plot of the flight so far).
+        task: a ``LandingParams`` or dict of its fields; keyword ``task_options`` override it
+            (e.g. ``gymnasium.make("uavland/Landing-v0", descent_gain=1.0)``).
+        backend_options: keyword arguments for a named backend.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        backend: str | Backend = "embedded",
+        render_mode: str | None = None,
+        task: landing.LandingParams | dict | None = None,
+        backend_options: dict | None = None,
+        **task_options: Any,
+    ):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.params = functional.EnvParams(task=task_params(task, task_options))
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.backend = _make_backend(backend, backend_options or {})
+        self._key = jax.random.PRNGKey(0)
+        self._state = None
+        self._trajectory: list[np.ndarray] = []
+
+    @property
+    def task(self) -> landing.LandingParams:
+        return self.params.task
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._key = jax.random.PRNGKey(seed)
+        options = dict(options or {})
+        start = options.pop("start", None)
+        if options:
+            raise KeyError(f"unknown reset option(s) {sorted(options)}; valid: ['start']")
+        if start is None:
+            self._key, key = jax.random.split(self._key)
+            start = _sample_start(self.task, key)
+        else:
+            start = check_start(start)
+        if self.backend is None:
+            self._state, obs = _reset_to(self.params, jnp.asarray(start))
+        else:
+            self.backend.reset(np.asarray(start))
+            obs = _observe(self.task, *map(jnp.asarray, self.backend.read()))
+            self._state = (_start_task(self.task, obs), obs)
+        obs = np.asarray(obs)
+        self._trajectory = [obs]
+        return obs, {}
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        a = check_action(action)
+        if self.backend is None:
+            self._state, *out = _step(self.params, self._state, a)
+        else:
+            task_state, obs = self._state
+            self.backend.step(np.asarray(_setpoint(self.task, obs, a)))
+            next_obs = _observe(self.task, *map(jnp.asarray, self.backend.read()))
+            task_state, *rest = _transition(self.task, task_state, a, next_obs)
+            self._state = (task_state, next_obs)
+            out = [next_obs, *rest]
+        obs, reward, terminated, truncated, info = jax.device_get(out)
+        obs = np.asarray(obs)
+        self._trajectory.append(obs)
+        return obs, float(reward), bool(terminated), bool(truncated), _python_info(info)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from uavland import plotting
+
+        return plotting.flight_rgb(np.stack(self._trajectory), self.task)
+
+    def close(self):
+        if self.backend is not None:
+            self.backend.close()
+
+
+def _make_backend(backend: str | Backend, options: dict) -> Backend | None:
+    """None means the embedded simulator through the fused functional path."""
+    if isinstance(backend, Backend):
+        return backend
+    if backend == "embedded":
+        if options:
+            raise KeyError(f"the embedded backend takes no backend_options, got {sorted(options)}")
+        return None
+    from uavland.backends import registry
+
+    return registry.make(backend, **options)

@@ -1,0 +1,114 @@
+"""``gymnasium.make_vec("uavland/Landing-v0", num_envs=N)``: N vehicles in one batched call.
+
+Every ``step`` is one compiled ``jax.vmap`` of ``uavland.envs.functional.step`` over all N
+vehicles, not N Python calls.
+
+Autoreset follows Gymnasium 1.x's default, ``AutoresetMode.NEXT_STEP``: the step on which a
+sub-environment terminates or truncates returns its last real observation; the *next* ``step``
+resets that sub-environment, ignores its action, and returns the first observation of the new
+episode with reward 0 and ``terminated = truncated = False``. Each sub-environment draws its
+starts from its own key, split from the seed given to ``reset``.
+"""
+
+from __future__ import annotations
+
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from uavland.envs import functional
+from uavland.envs.gym_env import action_space, check_action, observation_space, task_params
+from uavland.task import landing
+
+
+def _select(flag, new, old):
+    return jax.tree.map(lambda n, o: jnp.where(flag, n, o), new, old)
+
+
+@jax.jit
+def _reset(params, keys, starts):
+    next_keys, keys = jax.vmap(jax.random.split, out_axes=1)(keys)
+    default = jax.vmap(lambda k: landing.sample_start(params.task, k))(keys)
+    starts = jnp.where(jnp.isnan(starts), default, starts)
+    states, obs = jax.vmap(lambda s: functional.reset_to(params, s))(starts)
+    return states, obs, next_keys
+
+
+@jax.jit
+def _step(params, states, needs_reset, keys, actions):
+    def one(state, reset_flag, key, action):
+        next_key, key = jax.random.split(key)
+        stepped, obs, reward, terminated, truncated, info = functional.step(params, state, action)
+        fresh, fresh_obs = functional.reset(params, key)
+        state = _select(reset_flag, fresh, stepped)
+        obs = jnp.where(reset_flag, fresh_obs, obs)
+        reward = jnp.where(reset_flag, 0.0, reward)
+        terminated = jnp.where(reset_flag, False, terminated)
+        truncated = jnp.where(reset_flag, False, truncated)
+        info = jax.tree.map(lambda v: jnp.where(reset_flag, jnp.zeros_like(v), v), info)
+        return state, obs, reward, terminated, truncated, info, jnp.where(reset_flag, next_key, key)
+
+    return jax.vmap(one)(states, needs_reset, keys, actions)
+
+
+class LandingVectorEnv(VectorEnv):
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        task: landing.LandingParams | dict | None = None,
+        max_episode_steps: int | None = None,
+        **task_options,
+    ):
+        """``max_episode_steps`` (passed by ``gymnasium.make_vec`` from the registration) sets
+        the task's ``max_steps``: the time limit is the task's own, not a wrapper's."""
+        if max_episode_steps is not None:
+            task_options["max_steps"] = int(max_episode_steps)
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.params = functional.EnvParams(task=task_params(task, task_options))
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = None
+        self._keys = jax.random.split(jax.random.PRNGKey(0), self.num_envs)
+        self._states = None
+        self._needs_reset = jnp.zeros(self.num_envs, bool)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._keys = jax.random.split(jax.random.PRNGKey(seed), self.num_envs)
+        options = dict(options or {})
+        starts = options.pop("start", None)
+        if options:
+            raise KeyError(f"unknown reset option(s) {sorted(options)}; valid: ['start']")
+        if starts is None:
+            starts = np.full((self.num_envs, 3), np.nan, np.float32)
+        else:
+            starts = np.asarray(starts, np.float32)
+            if starts.shape != (self.num_envs, 3) or not np.all(np.isfinite(starts)):
+                raise ValueError(
+                    f"options['start'] must be finite world positions of shape ({self.num_envs}, 3), "
+                    f"got shape {starts.shape}"
+                )
+        self._states, obs, self._keys = _reset(self.params, self._keys, jnp.asarray(starts))
+        self._needs_reset = jnp.zeros(self.num_envs, bool)
+        return np.asarray(obs), {}
+
+    def step(self, actions):
+        if self._states is None:
+            raise RuntimeError("call reset() before step()")
+        a = check_action(actions, self.num_envs)
+        out = _step(self.params, self._states, self._needs_reset, self._keys, jnp.asarray(a))
+        self._states, obs, reward, terminated, truncated, info, self._keys = out
+        self._needs_reset = terminated | truncated
+        obs, reward, terminated, truncated, info = jax.device_get((obs, reward, terminated, truncated, info))
+        infos = {k: np.asarray(v) for k, v in info.items()}
+        infos.update({f"_{k}": np.ones(self.num_envs, bool) for k in info})
+        return np.asarray(obs), np.asarray(reward), np.asarray(terminated), np.asarray(truncated), infos

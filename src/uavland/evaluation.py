@@ -1,0 +1,100 @@
+"""The measures of SPEC section 5, computed the same way everywhere (eval, compare, benchmarks).
+
+``rollout`` flies a batch of episodes of a (deterministic) policy on the embedded simulator in
+one compiled call; ``summarize`` turns the episodes' end states into the measures.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from uavland.envs import functional
+from uavland.struct import pytree_dataclass
+
+
+@pytree_dataclass
+class Episodes:
+    """End-of-episode facts for a batch of episodes, each field shaped (n,)."""
+
+    episode_return: jnp.ndarray
+    length: jnp.ndarray
+    touchdown: jnp.ndarray
+    landed: jnp.ndarray
+    red_zone: jnp.ndarray
+    touchdown_speed: jnp.ndarray
+    distance_to_center: jnp.ndarray
+
+
+def rollout(
+    policy: Callable[[jnp.ndarray], jnp.ndarray],
+    params: functional.EnvParams,
+    starts: jnp.ndarray,
+    record_trajectory: bool = False,
+):
+    """Fly one episode from each world start position (n, 3) with ``policy`` (a JAX function of
+    one observation). Returns ``Episodes`` (and the (steps, n, 6) observations if asked)."""
+
+    def one(start):
+        state, obs = functional.reset_to(params, start)
+
+        def body(carry, _):
+            state, done, total, info = carry
+            action = policy(state.obs)
+            new_state, obs, reward, terminated, truncated, new_info = functional.step(params, state, action)
+            keep = lambda new, old: jnp.where(done, old, new)  # noqa: E731 - freeze finished episodes
+            state = jax.tree.map(keep, new_state, state)
+            info = jax.tree.map(keep, new_info, info)
+            total = total + jnp.where(done, 0.0, reward)
+            return (state, done | terminated | truncated, total, info), state.obs
+
+        _, _, _, _, _, info0 = functional.step(params, state, jnp.zeros(2))
+        info0 = jax.tree.map(jnp.zeros_like, info0)
+        carry = (state, jnp.array(False), jnp.zeros(()), info0)
+        (state, _, total, info), observations = jax.lax.scan(body, carry, None, length=params.task.max_steps)
+        episodes = Episodes(
+            total, state.task.step, info["touchdown"], info["landed"], info["red_zone"],
+            info["touchdown_speed"], info["distance_to_center"],
+        )  # fmt: skip
+        return episodes, jnp.concatenate([obs[None], observations])
+
+    episodes, observations = jax.vmap(one)(starts)
+    if record_trajectory:
+        return episodes, jnp.swapaxes(observations, 0, 1)
+    return episodes
+
+
+def default_starts(params: functional.EnvParams, key: jax.Array, n: int) -> jnp.ndarray:
+    from uavland.task import landing
+
+    return jax.vmap(lambda k: landing.sample_start(params.task, k))(jax.random.split(key, n))
+
+
+def summarize(episodes: Episodes) -> dict[str, float]:
+    """SPEC section 5 measures. Touchdown speed and distance are means over touchdowns."""
+    e = jax.tree.map(np.asarray, episodes)
+    down = e.touchdown.astype(bool)
+    mean_over_touchdowns = lambda x: float(np.mean(x[down])) if down.any() else float("nan")  # noqa: E731
+    return {
+        "episodes": int(e.landed.size),
+        "success_rate": float(np.mean(e.landed)),
+        "red_zone_rate": float(np.mean(e.red_zone)),
+        "touchdown_rate": float(np.mean(down)),
+        "touchdown_speed": mean_over_touchdowns(e.touchdown_speed),
+        "distance_to_center": mean_over_touchdowns(e.distance_to_center),
+        "mean_return": float(np.mean(e.episode_return)),
+        "mean_length": float(np.mean(e.length)),
+    }
+
+
+TABLE_COLUMNS = ("success_rate", "red_zone_rate", "touchdown_speed", "distance_to_center", "mean_return")
+
+
+def format_table(results: dict[str, dict[str, float]]) -> str:
+    """A plain-text table of policies (rows) by measures (columns)."""
+    header = f"{'policy':<14}" + "".join(f"{c:>20}" for c in TABLE_COLUMNS)
+    rows = [f"{name:<14}" + "".join(f"{m[c]:>20.3f}" for c in TABLE_COLUMNS) for name, m in results.items()]
+    return "\n".join([header, *rows])

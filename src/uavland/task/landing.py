@@ -1,0 +1,143 @@
+"""The paper's landing task, defined once for every backend (SPEC section 1; paper eqs. 1-4).
+
+Pure functions of the vehicle's position and velocity: a backend provides those, the task turns
+them into the observation, the velocity setpoint for the flight controller, the reward, and the
+end of the episode. Nothing here knows how the vehicle is simulated.
+
+World frame ENU. The platform's top surface is centred at ``platform_center`` (world, m); the
+observation is the vehicle's position and velocity relative to that point (eq. 1).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from uavland.struct import pytree_dataclass
+
+# Weights of the shaping function, paper eq. 3.
+POSITION_WEIGHT = 100.0
+VELOCITY_WEIGHT = 10.0
+ACTION_WEIGHT = 1.0
+TOUCHDOWN_WEIGHT = 10.0
+
+OBSERVATION_SIZE = 6  # [px, py, pz, vx, vy, vz], eq. 1
+ACTION_SIZE = 2  # [ax, ay], eq. 2
+
+
+@pytree_dataclass(static=("max_steps",))
+class LandingParams:
+    """Every default of the task, with why (README, "The task")."""
+
+    #: m/s of horizontal velocity setpoint at |action| = 1. 3 m/s lets a direct flight from the
+    #: farthest default start (4.2 m out) reach the centre in the ~3 s the descent takes.
+    max_horizontal_speed: float = 3.0
+    #: 1/s: vz_setpoint = -descent_gain * pz (the paper's a_z = alpha p_z). From pz = 2 (under
+    #: PX4's 1.5 m/s sink limit at first) touchdown comes ~30 steps after release, leaving 10 of
+    #: the 40 as margin, at ~0.1-0.3 m/s: slow enough to be a landing, not a crash.
+    descent_gain: float = 0.8
+    #: m: height of the body origin above the landing-gear feet. Touchdown when pz <= this.
+    gear_height: float = 0.1
+    #: World position of the centre of the platform's top surface (m); top at 1 m (paper).
+    platform_center: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    #: Half the side of the 4 m x 4 m platform, m.
+    platform_half_size: float = 2.0
+    #: Half the side of the 0.5 m x 0.5 m red square, m.
+    red_half_size: float = 0.25
+    #: C at a touchdown on the red square (eq. 3): the bonus 10*C*(1-|a|) per axis is up to 200.
+    c_red: float = 10.0
+    #: C at a touchdown on the green part of the platform.
+    c_green: float = 5.0
+    #: Default starts: x, y uniform in [-start_half_width, start_half_width] m around the centre
+    #: (wider than the platform: a vehicle that does nothing lands beside it from 5/9 of starts),
+    #: 3 m above the ground (pz = 2), hovering.
+    start_half_width: float = 3.0
+    start_altitude: float = 3.0
+    #: The paper's 40-step episode limit (4 s at 10 Hz).
+    max_steps: int = 40
+
+
+@pytree_dataclass
+class TaskState:
+    step: jnp.ndarray  # () int32 steps taken this episode
+    shaping: jnp.ndarray  # () float32 shaping_{t-1}, eq. 4
+
+
+def observe(params: LandingParams, position: jnp.ndarray, velocity: jnp.ndarray) -> jnp.ndarray:
+    """Eq. 1: position relative to the platform's top centre, and velocity (the platform is still)."""
+    center = jnp.asarray(params.platform_center, dtype=jnp.float32)
+    return jnp.concatenate([position - center, velocity]).astype(jnp.float32)
+
+
+def sample_start(params: LandingParams, key: jax.Array) -> jnp.ndarray:
+    """A default start: world position (m) of a hovering vehicle."""
+    xy = jax.random.uniform(
+        key, (2,), minval=-params.start_half_width, maxval=params.start_half_width
+    ) + jnp.asarray(params.platform_center[:2], dtype=jnp.float32)
+    return jnp.concatenate([xy, jnp.array([params.start_altitude], dtype=jnp.float32)])
+
+
+def velocity_setpoint(params: LandingParams, obs: jnp.ndarray, action: jnp.ndarray) -> jnp.ndarray:
+    """World-frame velocity setpoint for the flight controller (m/s).
+
+    Horizontal: the agent's action scaled by ``max_horizontal_speed`` (eq. 2), clipped to
+    [-1, 1] (the Gymnasium shells reject out-of-range actions before they get here). Vertical:
+    not the agent's, ``-descent_gain * pz`` (the paper's a_z = alpha * p_z). Yaw is held at 0."""
+    a = jnp.clip(action, -1.0, 1.0)
+    return jnp.concatenate([a * params.max_horizontal_speed, (-params.descent_gain * obs[2])[None]])
+
+
+def shaping(obs: jnp.ndarray, action: jnp.ndarray, c: jnp.ndarray) -> jnp.ndarray:
+    """Eq. 3, with |a| the norm of the normalised action."""
+    a = jnp.clip(action, -1.0, 1.0)
+    return (
+        -POSITION_WEIGHT * jnp.sqrt(jnp.sum(obs[:3] ** 2))
+        - VELOCITY_WEIGHT * jnp.sqrt(jnp.sum(obs[3:] ** 2))
+        - ACTION_WEIGHT * jnp.sqrt(jnp.sum(a**2))
+        + TOUCHDOWN_WEIGHT * c * (1.0 - jnp.abs(a[0]))
+        + TOUCHDOWN_WEIGHT * c * (1.0 - jnp.abs(a[1]))
+    )
+
+
+def touchdown(params: LandingParams, obs: jnp.ndarray) -> jnp.ndarray:
+    """The gear has reached the platform's top-surface height (on the platform or beside it)."""
+    return obs[2] <= params.gear_height
+
+
+def on_platform(params: LandingParams, obs: jnp.ndarray) -> jnp.ndarray:
+    return jnp.all(jnp.abs(obs[:2]) <= params.platform_half_size)
+
+
+def on_red(params: LandingParams, obs: jnp.ndarray) -> jnp.ndarray:
+    return jnp.all(jnp.abs(obs[:2]) <= params.red_half_size)
+
+
+def touchdown_weight(params: LandingParams, obs: jnp.ndarray) -> jnp.ndarray:
+    """C of eq. 3: 0 in flight and beside the platform, c_green on green, c_red on red."""
+    c = jnp.where(on_red(params, obs), params.c_red, jnp.where(on_platform(params, obs), params.c_green, 0.0))
+    return jnp.where(touchdown(params, obs), c, 0.0)
+
+
+def start(params: LandingParams, obs: jnp.ndarray) -> TaskState:
+    """Task state at the first observation: shaping_0 with a zero action and C = 0."""
+    zero = jnp.zeros(ACTION_SIZE, dtype=jnp.float32)
+    return TaskState(jnp.zeros((), jnp.int32), shaping(obs, zero, jnp.zeros((), jnp.float32)))
+
+
+def transition(
+    params: LandingParams, state: TaskState, action: jnp.ndarray, next_obs: jnp.ndarray
+) -> tuple[TaskState, jnp.ndarray, jnp.ndarray, jnp.ndarray, dict[str, jnp.ndarray]]:
+    """Reward (eq. 4), termination, truncation and info after ``action`` led to ``next_obs``."""
+    down = touchdown(params, next_obs)
+    value = shaping(next_obs, action, touchdown_weight(params, next_obs))
+    reward = (value - state.shaping).astype(jnp.float32)
+    step = state.step + 1
+    truncated = (~down) & (step >= params.max_steps)
+    info = {
+        "touchdown": down,
+        "landed": down & on_platform(params, next_obs),
+        "red_zone": down & on_red(params, next_obs),
+        "touchdown_speed": jnp.sqrt(jnp.sum(next_obs[3:] ** 2)),
+        "distance_to_center": jnp.sqrt(jnp.sum(next_obs[:2] ** 2)),
+    }
+    return TaskState(step, value), reward, down, truncated, info

@@ -1,0 +1,218 @@
+"""The PX4 multicopter flight-controller cascade for velocity setpoints, with PX4's defaults.
+
+    position -> velocity PID -> acceleration -> thrust vector (tilt limit) -> attitude setpoint
+             -> attitude P -> body-rate PID -> mixer -> per-rotor thrust commands
+
+Each stage is a function named after it, following PX4-Autopilot's ``PositionControl.cpp``
+(mc_pos_control), ``AttitudeControl.cpp`` (mc_att_control), ``RateControl.cpp``
+(mc_rate_control) and ``ControlAllocationPseudoInverse.cpp`` (control_allocator). PX4 works in
+NED/FRD; we work in ENU/FLU, so signs of z are flipped but the laws are the same.
+
+Differences from PX4, on purpose and small: every stage runs at the physics rate (PX4 runs
+position control at the estimator rate, ~50-100 Hz in SITL); the derivative terms use the exact
+finite difference of the state instead of PX4's low-pass-filtered estimates; the attitude
+controller uses the plain quaternion error (PX4 additionally de-weights yaw with MC_YAW_WEIGHT,
+which only matters for large yaw errors, and yaw is always held at 0 here); the mixer clips instead
+of PX4's sequential desaturation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from uavland.struct import pytree_dataclass
+from uavland.vehicle import geometry
+from uavland.vehicle.iris import IrisParams
+
+
+@pytree_dataclass
+class PX4Params:
+    """PX4-Autopilot default parameters (PX4 parameter name in capitals beside each field)."""
+
+    xy_vel_p: float = 1.8  # MPC_XY_VEL_P_ACC, (m/s^2) / (m/s)
+    xy_vel_i: float = 0.4  # MPC_XY_VEL_I_ACC
+    xy_vel_d: float = 0.2  # MPC_XY_VEL_D_ACC
+    z_vel_p: float = 4.0  # MPC_Z_VEL_P_ACC
+    z_vel_i: float = 2.0  # MPC_Z_VEL_I_ACC
+    z_vel_d: float = 0.0  # MPC_Z_VEL_D_ACC
+    xy_pos_p: float = 0.95  # MPC_XY_P, (m/s) / m
+    z_pos_p: float = 1.0  # MPC_Z_P
+    tilt_max: float = math.radians(45.0)  # MPC_TILTMAX_AIR
+    thrust_min: float = 0.12  # MPC_THR_MIN
+    thrust_max: float = 1.0  # MPC_THR_MAX
+    thrust_xy_margin: float = 0.3  # MPC_THR_XY_MARG
+    xy_vel_max: float = 12.0  # MPC_XY_VEL_MAX, m/s
+    z_vel_max_up: float = 3.0  # MPC_Z_VEL_MAX_UP
+    z_vel_max_down: float = 1.5  # MPC_Z_VEL_MAX_DN
+    attitude_p: tuple[float, float, float] = (6.5, 6.5, 2.8)  # MC_ROLL_P, MC_PITCH_P, MC_YAW_P
+    rate_p: tuple[float, float, float] = (0.15, 0.15, 0.2)  # MC_ROLLRATE_P, MC_PITCHRATE_P, MC_YAWRATE_P
+    rate_i: tuple[float, float, float] = (0.2, 0.2, 0.1)  # MC_ROLLRATE_I, MC_PITCHRATE_I, MC_YAWRATE_I
+    rate_d: tuple[float, float, float] = (0.003, 0.003, 0.0)  # MC_ROLLRATE_D, MC_PITCHRATE_D, MC_YAWRATE_D
+    rate_int_lim: tuple[float, float, float] = (0.3, 0.3, 0.3)  # MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM
+    rate_max: tuple[float, float, float] = (
+        math.radians(220.0),  # MC_ROLLRATE_MAX
+        math.radians(220.0),  # MC_PITCHRATE_MAX
+        math.radians(200.0),  # MC_YAWRATE_MAX
+    )
+
+
+@pytree_dataclass
+class ControllerState:
+    """Integrators and the previous measurements the derivative terms difference against."""
+
+    velocity_integral: jnp.ndarray  # (3,) m/s^2, world frame
+    rate_integral: jnp.ndarray  # (3,) normalised torque
+    previous_velocity: jnp.ndarray  # (3,) m/s
+    previous_rates: jnp.ndarray  # (3,) rad/s
+
+
+def initial_state(velocity: jnp.ndarray, rates: jnp.ndarray) -> ControllerState:
+    zeros = jnp.zeros(3, dtype=jnp.float32)
+    return ControllerState(zeros, zeros, jnp.asarray(velocity, jnp.float32), jnp.asarray(rates, jnp.float32))
+
+
+def position_control(px4: PX4Params, position_sp: jnp.ndarray, position: jnp.ndarray) -> jnp.ndarray:
+    """P position controller: velocity setpoint towards a position setpoint (MPC_XY_P, MPC_Z_P)."""
+    gain = jnp.array([px4.xy_pos_p, px4.xy_pos_p, px4.z_pos_p])
+    return gain * (position_sp - position)
+
+
+def limit_velocity_setpoint(px4: PX4Params, velocity_sp: jnp.ndarray) -> jnp.ndarray:
+    """Horizontal speed to MPC_XY_VEL_MAX (keeping direction), climb and sink to their limits."""
+    xy = velocity_sp[:2]
+    norm = geometry.norm(xy)
+    xy = xy * jnp.minimum(1.0, px4.xy_vel_max / jnp.maximum(norm, 1e-9))
+    z = jnp.clip(velocity_sp[2], -px4.z_vel_max_down, px4.z_vel_max_up)
+    return jnp.concatenate([xy, z[None]])
+
+
+def _limit_tilt(body_z: jnp.ndarray, tilt_max: float) -> jnp.ndarray:
+    """ControlMath::limitTilt: rotate body_z towards vertical until its tilt is <= tilt_max."""
+    horizontal = body_z[:2]
+    h_norm = geometry.norm(horizontal)
+    limited = jnp.concatenate(
+        [horizontal / jnp.maximum(h_norm, 1e-9) * jnp.sin(tilt_max), jnp.cos(tilt_max)[None]]
+    )
+    return jnp.where(body_z[2] < jnp.cos(tilt_max), limited, body_z)
+
+
+def velocity_control(
+    px4: PX4Params,
+    hover_thrust: float,
+    gravity: float,
+    integral: jnp.ndarray,
+    velocity_sp: jnp.ndarray,
+    velocity: jnp.ndarray,
+    acceleration: jnp.ndarray,
+    dt: float,
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """PositionControl::_velocityControl + _accelerationControl.
+
+    Returns the thrust vector (world frame, normalised so that ``hover_thrust`` holds a hover)
+    and the updated velocity integrator."""
+    p = jnp.array([px4.xy_vel_p, px4.xy_vel_p, px4.z_vel_p])
+    i = jnp.array([px4.xy_vel_i, px4.xy_vel_i, px4.z_vel_i])
+    d = jnp.array([px4.xy_vel_d, px4.xy_vel_d, px4.z_vel_d])
+    error = velocity_sp - velocity
+    acc_sp = p * error + integral - d * acceleration
+
+    # _accelerationControl: tilt the thrust axis to produce the horizontal acceleration.
+    body_z = jnp.array([acc_sp[0], acc_sp[1], gravity])
+    body_z = _limit_tilt(body_z / geometry.norm(body_z), px4.tilt_max)
+    collective = (acc_sp[2] + gravity) * (hover_thrust / gravity) / body_z[2]
+    collective = jnp.maximum(collective, px4.thrust_min)
+    thrust = body_z * collective
+
+    # Integrator anti-windup in vertical direction.
+    z_saturated = ((thrust[2] <= px4.thrust_min) & (error[2] <= 0.0)) | (
+        (thrust[2] >= px4.thrust_max) & (error[2] >= 0.0)
+    )
+    error = error.at[2].set(jnp.where(z_saturated, 0.0, error[2]))
+
+    # Prioritise vertical control while keeping a horizontal margin (MPC_THR_XY_MARG).
+    xy = thrust[:2]
+    xy_norm = geometry.norm(xy)
+    allocated_xy = jnp.minimum(xy_norm, px4.thrust_xy_margin)
+    z = jnp.minimum(thrust[2], jnp.sqrt(px4.thrust_max**2 - allocated_xy**2))
+    xy_max = jnp.sqrt(jnp.maximum(px4.thrust_max**2 - z**2, 0.0))
+    xy = xy * jnp.minimum(1.0, xy_max / jnp.maximum(xy_norm, 1e-9))
+    thrust = jnp.concatenate([xy, z[None]])
+
+    # Tracking anti-windup for the horizontal direction.
+    acc_xy_produced = xy * (gravity / hover_thrust)
+    acc_xy = acc_sp[:2]
+    acc_xy_limited = jnp.where(geometry.dot(acc_xy, acc_xy) > geometry.dot(acc_xy_produced, acc_xy_produced), acc_xy_produced, acc_xy)
+    error = jnp.concatenate([error[:2] - (2.0 / px4.xy_vel_p) * (acc_xy - acc_xy_limited), error[2:]])
+
+    integral = integral + error * i * dt
+    integral = integral.at[2].set(jnp.clip(integral[2], -gravity, gravity))
+    return thrust, integral
+
+
+def thrust_to_attitude(thrust: jnp.ndarray, yaw_sp: float = 0.0) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """ControlMath::thrustToAttitude: attitude setpoint quaternion whose body z axis points
+    along the thrust vector with the given yaw, and the collective thrust (its norm)."""
+    collective = geometry.norm(thrust)
+    body_z = thrust / jnp.maximum(collective, 1e-9)
+    y_course = jnp.array([-jnp.sin(yaw_sp), jnp.cos(yaw_sp), 0.0])
+    body_x = jnp.cross(y_course, body_z)
+    body_x = body_x / jnp.maximum(geometry.norm(body_x), 1e-9)
+    body_y = jnp.cross(body_z, body_x)
+    return geometry.from_matrix(jnp.stack([body_x, body_y, body_z], axis=1)), collective
+
+
+def attitude_control(px4: PX4Params, attitude: jnp.ndarray, attitude_sp: jnp.ndarray) -> jnp.ndarray:
+    """AttitudeControl::update: body-rate setpoint from the quaternion error, rate-limited."""
+    error = geometry.multiply(geometry.conjugate(attitude), attitude_sp)
+    error = error * jnp.where(error[0] < 0, -1.0, 1.0)  # canonical: shortest rotation
+    rate_sp = 2.0 * error[1:] * jnp.asarray(px4.attitude_p)
+    limit = jnp.asarray(px4.rate_max)
+    return jnp.clip(rate_sp, -limit, limit)
+
+
+def rate_control(
+    px4: PX4Params,
+    integral: jnp.ndarray,
+    rate_sp: jnp.ndarray,
+    rates: jnp.ndarray,
+    angular_acceleration: jnp.ndarray,
+    dt: float,
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """RateControl::update: PID on body rates (D on the measurement), normalised torque out."""
+    error = rate_sp - rates
+    torque = jnp.asarray(px4.rate_p) * error + integral - jnp.asarray(px4.rate_d) * angular_acceleration
+    # RateControl::updateIntegral: shrink the I gain for large errors, keep within the limit.
+    factor = jnp.maximum(0.0, 1.0 - (error / math.radians(400.0)) ** 2)
+    candidate = integral + factor * jnp.asarray(px4.rate_i) * error * dt
+    limit = jnp.asarray(px4.rate_int_lim)
+    integral = jnp.where(jnp.abs(candidate) < limit, candidate, integral)
+    return torque, integral
+
+
+def mixer_matrix(iris: IrisParams) -> jnp.ndarray:
+    """ControlAllocationPseudoInverse: per-rotor commands from [roll, pitch, yaw, thrust].
+
+    The effectiveness matrix comes from the rotor geometry (CA_ROTOR*_PX/PY/KM with CT = 1), and
+    the columns are normalised as PX4's ``normalizeControlAllocationMatrix`` does, so the rate
+    gains keep the meaning they have on PX4."""
+    positions = jnp.asarray(iris.rotor_positions, dtype=jnp.float32)
+    directions = jnp.asarray(iris.rotor_directions, dtype=jnp.float32)
+    effectiveness = jnp.stack(
+        [positions[:, 1], -positions[:, 0], -directions * iris.moment_constant, jnp.ones(4)]
+    )
+    mix = jnp.linalg.pinv(effectiveness)  # (4 rotors, 4 axes)
+    half = mix.shape[0] / 2.0
+    roll_pitch_scale = jnp.maximum(
+        jnp.sqrt(jnp.sum(mix[:, 0] ** 2) / half), jnp.sqrt(jnp.sum(mix[:, 1] ** 2) / half)
+    )
+    yaw_scale = jnp.max(mix[:, 2])
+    thrust_scale = jnp.mean(mix[:, 3])
+    return mix / jnp.array([roll_pitch_scale, roll_pitch_scale, yaw_scale, thrust_scale])
+
+
+def mix(mixer: jnp.ndarray, torque: jnp.ndarray, collective: jnp.ndarray) -> jnp.ndarray:
+    """Per-rotor normalised thrust commands in [0, 1]."""
+    axes = jnp.concatenate([torque, collective[None]])
+    return jnp.clip(geometry.dot(mixer, axes[None, :]), 0.0, 1.0)
