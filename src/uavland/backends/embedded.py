@@ -89,25 +89,11 @@ def physics_substep(
     armed: jnp.ndarray,
 ) -> SimState:
     """One physics step: flight controller, motors, forces, rigid body (semi-implicit Euler)."""
-    iris, gains, dt = params.iris, params.px4, params.physics_dt
-    ctrl = state.controller
-    acceleration = (state.velocity - ctrl.previous_velocity) / dt
-    angular_acceleration = (state.body_rates - ctrl.previous_rates) / dt
-
-    thrust, vel_int = px4.velocity_control(
-        gains, iris.hover_thrust, iris.gravity, ctrl.velocity_integral,
-        px4.limit_velocity_setpoint(gains, velocity_sp), state.velocity, acceleration, dt,
+    iris, dt = params.iris, params.physics_dt
+    commands, controller = px4.cascade(
+        params.px4, iris, mixer, state.controller, velocity_sp, state.velocity, state.attitude, state.body_rates,
+        dt, armed,
     )  # fmt: skip
-    attitude_sp, collective = px4.thrust_to_attitude(thrust)
-    rate_sp = px4.attitude_control(gains, state.attitude, attitude_sp)
-    torque, rate_int = px4.rate_control(
-        gains, ctrl.rate_integral, rate_sp, state.body_rates, angular_acceleration, dt
-    )
-    commands = px4.mix(mixer, torque, collective) * armed
-    # Disarmed, the controller does not integrate (PX4 resets its integrators until armed).
-    vel_int = vel_int * armed
-    rate_int = rate_int * armed
-
     rotor_speeds = motors.lag(iris, state.rotor_speeds, motors.speed_reference(iris, commands), dt)
     body_velocity = geometry.rotate_inverse(state.attitude, state.velocity)
     rotor_force, rotor_moment = motors.wrench(iris, rotor_speeds, body_velocity, state.body_rates)
@@ -125,7 +111,7 @@ def physics_substep(
         attitude=geometry.integrate(state.attitude, body_rates, dt),
         body_rates=body_rates,
         rotor_speeds=rotor_speeds,
-        controller=ControllerState(vel_int, rate_int, state.velocity, state.body_rates),
+        controller=controller,
         time=state.time + dt,
     )
 

@@ -216,3 +216,31 @@ def mix(mixer: jnp.ndarray, torque: jnp.ndarray, collective: jnp.ndarray) -> jnp
     """Per-rotor normalised thrust commands in [0, 1]."""
     axes = jnp.concatenate([torque, collective[None]])
     return jnp.clip(geometry.dot(mixer, axes[None, :]), 0.0, 1.0)
+
+
+def cascade(
+    px4_params: PX4Params,
+    iris: IrisParams,
+    mixer: jnp.ndarray,
+    state: ControllerState,
+    velocity_sp: jnp.ndarray,
+    velocity: jnp.ndarray,
+    attitude: jnp.ndarray,
+    body_rates: jnp.ndarray,
+    dt: float,
+    armed: jnp.ndarray,
+) -> tuple[jnp.ndarray, ControllerState]:
+    """The whole cascade for one controller tick: per-rotor thrust commands in [0, 1] and the new
+    controller state. ``mixer`` is ``mixer_matrix(iris)`` (computed once per control step).
+    Disarmed (``armed == 0``) the motors stop and the integrators stay at zero, as on PX4."""
+    acceleration = (velocity - state.previous_velocity) / dt
+    angular_acceleration = (body_rates - state.previous_rates) / dt
+    thrust, vel_int = velocity_control(
+        px4_params, iris.hover_thrust, iris.gravity, state.velocity_integral,
+        limit_velocity_setpoint(px4_params, velocity_sp), velocity, acceleration, dt,
+    )  # fmt: skip
+    attitude_sp, collective = thrust_to_attitude(thrust)
+    rate_sp = attitude_control(px4_params, attitude, attitude_sp)
+    torque, rate_int = rate_control(px4_params, state.rate_integral, rate_sp, body_rates, angular_acceleration, dt)
+    commands = mix(mixer, torque, collective) * armed
+    return commands, ControllerState(vel_int * armed, rate_int * armed, velocity, body_rates)

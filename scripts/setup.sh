@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Set up uavland on a fresh Debian 12 machine: the ROS 1 Debian packages (for the ROS plug), a
+# virtual environment with the package and its extras, and a .pth file that lets the venv import
+# the Debian ROS packages without shadowing its own (SPEC section 3). Idempotent.
+#   UAVLAND_VENV  where the virtual environment goes (default: .venv in the repository)
+#   UAVLAND_NO_ROS=1  skip the Debian packages
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${UAVLAND_VENV:-.venv}
+PYTHON=${PYTHON:-python3}
+
+ROS_PACKAGES=(python3-rospy python3-rosmaster python3-roslaunch python3-geometry-msgs python3-std-msgs
+  python3-std-srvs python3-nav-msgs python3-genpy python3-genmsg ros-std-msgs)
+if [[ ${UAVLAND_NO_ROS:-0} != 1 ]]; then
+  missing=()
+  for p in "${ROS_PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+  if ((${#missing[@]})); then
+    SUDO=$([[ $(id -u) == 0 ]] || echo sudo)
+    $SUDO apt-get update -q
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+  fi
+fi
+
+[[ -x $VENV/bin/python ]] || "$PYTHON" -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+"$VENV/bin/python" -m pip install -q -e ".[dev,mujoco,onnx]"
+
+# Debian's ROS packages live in the system dist-packages: append it (a .pth line goes to the END
+# of sys.path), so the venv's numpy and friends always win.
+site=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+if [[ -d /usr/lib/python3/dist-packages && ${UAVLAND_NO_ROS:-0} != 1 ]]; then
+  echo /usr/lib/python3/dist-packages > "$site/uavland-ros-debian.pth"
+fi
+echo "uavland set up in $VENV"
