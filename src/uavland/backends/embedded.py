@@ -87,8 +87,11 @@ def physics_substep(
     state: SimState,
     velocity_sp: jnp.ndarray,
     armed: jnp.ndarray,
+    external_force: jnp.ndarray,
 ) -> SimState:
-    """One physics step: flight controller, motors, forces, rigid body (semi-implicit Euler)."""
+    """One physics step: flight controller, motors, forces, rigid body (semi-implicit Euler).
+
+    ``external_force`` (world frame, N) is any other force on the body, e.g. a wind gust."""
     iris, dt = params.iris, params.physics_dt
     commands, controller = px4.cascade(
         params.px4, iris, mixer, state.controller, velocity_sp, state.velocity, state.attitude, state.body_rates,
@@ -99,7 +102,8 @@ def physics_substep(
     rotor_force, rotor_moment = motors.wrench(iris, rotor_speeds, body_velocity, state.body_rates)
     ground_force, ground_moment = _ground_contact(state.position, state.velocity, state.body_rates)
 
-    force = geometry.rotate(state.attitude, rotor_force) + ground_force + jnp.array([0.0, 0.0, -iris.weight])
+    force = geometry.rotate(state.attitude, rotor_force) + ground_force + external_force
+    force = force + jnp.array([0.0, 0.0, -iris.weight])
     velocity = state.velocity + force / iris.mass * dt
     inertia = jnp.asarray(iris.inertia, dtype=jnp.float32)
     moment = rotor_moment + ground_moment - jnp.cross(state.body_rates, inertia * state.body_rates)
@@ -122,21 +126,24 @@ def control_step(
     velocity_sp: jnp.ndarray,
     position_sp: jnp.ndarray | None = None,
     armed: bool | jnp.ndarray = True,
+    external_force: jnp.ndarray | None = None,
 ) -> SimState:
     """Hold a setpoint for one control step (``control_dt``) and advance the vehicle.
 
     ``velocity_sp`` is a world-frame velocity setpoint (m/s); with ``position_sp`` it is a
     feed-forward added to PX4's position P controller, re-evaluated at every physics step
-    (PX4's offboard position mode). ``armed=False`` stops the motors."""
+    (PX4's offboard position mode). ``armed=False`` stops the motors. ``external_force``
+    (world frame, N; default none) is held on the body for the whole step (wind)."""
     mixer = px4.mixer_matrix(params.iris)
     velocity_sp = jnp.asarray(velocity_sp, dtype=jnp.float32)
     armed = jnp.asarray(armed, dtype=jnp.float32)
+    force = jnp.zeros(3, jnp.float32) if external_force is None else jnp.asarray(external_force, jnp.float32)
 
     def substep(_, s: SimState) -> SimState:
         sp = velocity_sp
         if position_sp is not None:
             sp = sp + px4.position_control(params.px4, jnp.asarray(position_sp, jnp.float32), s.position)
-        return physics_substep(params, mixer, s, sp, armed)
+        return physics_substep(params, mixer, s, sp, armed, force)
 
     return jax.lax.fori_loop(0, params.substeps, substep, state)
 
