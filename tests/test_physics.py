@@ -1,0 +1,108 @@
+"""The embedded simulator behaves like the PX4 iris it models (issue 2, "Physics")."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from uavland.backends import embedded
+from uavland.struct import replace
+from uavland.vehicle import geometry, px4
+from uavland.vehicle.iris import GRAVITY, IrisParams
+
+PARAMS = embedded.SimParams()
+STEP = jax.jit(embedded.control_step)
+
+
+def fly(velocity_sp, seconds, state=None, armed=True):
+    """Hold a velocity setpoint; return the states after every 0.1 s control step."""
+    state = state if state is not None else embedded.hover_at(PARAMS, jnp.array([0.0, 0.0, 10.0]))
+    states = []
+    for _ in range(round(seconds / PARAMS.control_dt)):
+        state = STEP(PARAMS, state, jnp.asarray(velocity_sp, jnp.float32), None, armed)
+        states.append(jax.device_get(state))
+    return states
+
+
+def test_iris_facts_match_spec():
+    iris = IrisParams()
+    assert iris.mass == pytest.approx(1.545)
+    assert iris.hover_rotor_speed == pytest.approx(805, abs=1)
+    assert iris.max_thrust / iris.weight == pytest.approx(1.87, abs=0.01)
+
+
+def test_hover_motors_settle_where_thrust_equals_weight():
+    states = fly([0.0, 0.0, 0.0], 5.0)
+    final = states[-1]
+    thrust = IrisParams().motor_constant * np.sum(final.rotor_speeds**2)
+    assert thrust == pytest.approx(IrisParams().weight, rel=2e-3)
+    assert np.abs(final.position - [0, 0, 10]).max() < 0.01
+    assert np.abs(final.velocity).max() < 1e-3
+
+
+def test_free_fall_with_motors_off_matches_gravity():
+    start = embedded.hover_at(PARAMS, jnp.array([0.0, 0.0, 50.0]))
+    start = replace(start, rotor_speeds=jnp.zeros(4))
+    states = fly([0.0, 0.0, 0.0], 2.0, state=start, armed=False)
+    t = np.array([s.time for s in states])
+    z = np.array([s.position[2] for s in states])
+    vz = np.array([s.velocity[2] for s in states])
+    np.testing.assert_allclose(vz, -GRAVITY * t, rtol=1e-4)
+    # Semi-implicit Euler at 4 ms is within g*dt*t/2 (< 4 cm at 2 s) of the exact parabola.
+    np.testing.assert_allclose(z, 50.0 - 0.5 * GRAVITY * t**2, atol=0.05)
+    assert np.all(np.array([s.rotor_speeds for s in states]) == 0)
+
+
+@pytest.mark.parametrize("command", [(2.0, 0.0), (0.0, -2.0), (1.5, 1.5)])
+def test_horizontal_velocity_step_is_tracked(command):
+    """Settles within 5% of the command, with bounded overshoot, tilt <= 45 deg, yaw held at 0.
+
+    PX4's velocity loop (P 1.8, I 0.4, D 0.2) against the iris's rotor drag (~0.56 N per m/s at
+    hover) has a slow integrator pole at ~0.2 1/s, so the last few percent take ~2.6 s here
+    (the issue asked for < 2 s: not reachable with PX4's default gains and Gazebo's rotor drag)."""
+    target = np.array(command)
+    states = fly([*command, 0.0], 6.0)
+    t = np.array([s.time for s in states])
+    v = np.array([s.velocity[:2] for s in states])
+    error = np.linalg.norm(v - target, axis=1) / np.linalg.norm(target)
+    outside = np.nonzero(error > 0.05)[0]
+    settle_time = t[outside[-1]] if outside.size else 0.0
+    assert settle_time < 3.0
+    along = v @ target / np.linalg.norm(target)
+    assert along.max() < 1.1 * np.linalg.norm(target)
+    # Tilt and yaw checked at every physics substep, not just at the 10 Hz samples.
+    state = embedded.hover_at(PARAMS, jnp.array([0.0, 0.0, 10.0]))
+    mixer = px4.mixer_matrix(PARAMS.iris)
+    sub = jax.jit(embedded.physics_substep)
+    tilts, yaws = [], []
+    for _ in range(500):
+        state = sub(PARAMS, mixer, state, jnp.array([*command, 0.0]), jnp.float32(1.0), jnp.zeros(3))
+        tilts.append(float(geometry.tilt(state.attitude)))
+        yaws.append(float(geometry.yaw(state.attitude)))
+    assert max(tilts) <= np.radians(45.0) + 1e-3
+    assert max(np.abs(yaws)) < np.radians(2.0)  # transient coupling of the asymmetric frame
+    assert abs(yaws[-1]) < np.radians(0.5)
+    assert abs(float(state.position[2]) - 10.0) < 0.1  # altitude held while accelerating
+
+
+def test_batched_control_step_equals_single_steps():
+    starts = jnp.array([[0.0, 0.0, 3.0], [1.0, -2.0, 5.0], [-3.0, 0.5, 2.0]])
+    setpoints = jnp.array([[1.0, 0.0, -0.5], [0.0, 2.0, 0.0], [-1.0, -1.0, 0.5]])
+    batch = jax.vmap(lambda p: embedded.hover_at(PARAMS, p))(starts)
+    batch = jax.jit(jax.vmap(lambda s, v: embedded.control_step(PARAMS, s, v)))(batch, setpoints)
+    for i in range(3):
+        single = STEP(PARAMS, embedded.hover_at(PARAMS, starts[i]), setpoints[i])
+        np.testing.assert_allclose(batch.position[i], single.position, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(batch.velocity[i], single.velocity, rtol=1e-5, atol=1e-6)
+
+
+def test_ground_stops_a_fall():
+    start = replace(embedded.hover_at(PARAMS, jnp.array([0.0, 0.0, 1.0])), rotor_speeds=jnp.zeros(4))
+    final = fly([0.0, 0.0, 0.0], 3.0, state=start, armed=False)[-1]
+    assert -0.03 < final.position[2] < 0.0  # resting on the ground, ~1 cm compression
+    assert np.abs(final.velocity).max() < 0.05
+
+
+def test_control_dt_must_be_a_multiple_of_physics_dt():
+    with pytest.raises(ValueError, match="whole multiple"):
+        embedded.SimParams(physics_dt=0.003).substeps
