@@ -1,0 +1,99 @@
+"""Gymnasium integration: registration, check_env, the batched vector env, rendering."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import uavland
+from uavland.envs.vector import LandingVectorEnv
+
+
+def test_check_env_passes_without_warnings():
+    env = gym.make(uavland.ENV_ID)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    assert env.spec.max_episode_steps == 40
+
+
+def test_make_vec_gives_the_batched_env():
+    venv = gym.make_vec(uavland.ENV_ID, num_envs=8)
+    assert isinstance(venv.unwrapped, LandingVectorEnv)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (8, 6) and obs.dtype == np.float32
+    assert venv.action_space.shape == (8, 2)
+
+
+def test_batched_step_equals_single_steps():
+    n = 5
+    starts = np.array([[0.5 * i - 1.0, 1.0 - 0.4 * i, 3.0] for i in range(n)], np.float32)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (45, n, 2)).astype(np.float32)
+
+    venv = gym.make_vec(uavland.ENV_ID, num_envs=n)
+    vobs, _ = venv.reset(seed=0, options={"start": starts})
+    singles = [gym.make(uavland.ENV_ID) for _ in range(n)]
+    sobs = [e.reset(options={"start": s})[0] for e, s in zip(singles, starts)]
+    np.testing.assert_allclose(vobs, np.stack(sobs), atol=1e-6)
+    done = np.zeros(n, bool)
+    for t in range(actions.shape[0]):
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions[t])
+        for i, e in enumerate(singles):
+            if done[i]:
+                continue  # NEXT_STEP: this step reset sub-env i in the vector env
+            obs, rew, term, trunc, info = e.step(actions[t, i])
+            np.testing.assert_allclose(vobs[i], obs, rtol=1e-5, atol=1e-5)
+            assert vrew[i] == pytest.approx(rew, rel=1e-5, abs=1e-4)
+            assert (vterm[i], vtrunc[i]) == (term, trunc)
+            assert bool(vinfo["landed"][i]) == info["landed"]
+            done[i] = term or trunc
+        if done.all():
+            break
+    assert done.all()
+
+
+def test_next_step_autoreset():
+    venv = LandingVectorEnv(num_envs=2)
+    venv.reset(seed=1, options={"start": np.array([[0.0, 0.0, 3.0], [0.0, 0.0, 3.0]], np.float32)})
+    zero = np.zeros((2, 2), np.float32)
+    for _ in range(40):
+        obs, reward, terminated, truncated, _ = venv.step(zero)
+        if terminated.any():
+            break
+    assert terminated.all()
+    obs, reward, terminated, truncated, _ = venv.step(np.ones((2, 2), np.float32))
+    np.testing.assert_array_equal(reward, 0.0)
+    assert not terminated.any() and not truncated.any()
+    np.testing.assert_allclose(obs[:, 2], 2.0)  # a fresh hover at pz = 2
+    np.testing.assert_array_equal(obs[:, 3:], 0.0)
+
+
+def test_vector_env_seeds_are_reproducible_and_distinct():
+    a = LandingVectorEnv(num_envs=4).reset(seed=3)[0]
+    b = LandingVectorEnv(num_envs=4).reset(seed=3)[0]
+    np.testing.assert_array_equal(a, b)
+    assert len({tuple(row) for row in a[:, :2]}) == 4
+
+
+def test_vector_env_rejects_bad_actions():
+    venv = LandingVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((2, 2), np.float32))
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(np.full((3, 2), np.nan, np.float32))
+
+
+def test_render_gives_an_rgb_picture_of_the_flight():
+    env = gym.make(uavland.ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.array([0.5, 0.0], np.float32))
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 0  # not a blank image
