@@ -38,5 +38,5 @@ def require_ros():
             f"Install them with scripts/setup.sh, or by hand: `sudo apt-get install {ROS_PACKAGES}`, "
             f"then let this Python see them (appended, never in front, so the venv's numpy wins): "
             f"`echo {DEBIAN_SITE} > $(python -c 'import sysconfig; print(sysconfig.get_paths()"
-            f"[\"purelib\"])')/uavland-ros-debian.pth`"
+            f'["purelib"])\')/uavland-ros-debian.pth`'
         ) from err

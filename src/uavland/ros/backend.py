@@ -1,0 +1,503 @@
+"""``RosBackend``: the landing task's vehicle over ROS 1 / MAVROS (the paper's "ROS plug").
+
+``gymnasium.make("uavland/Landing-v0", backend="ros", backend_options={...})`` flies the task
+through MAVROS's topics and services, so the same code trains against ``uavland ros sim-node``
+and flies PX4 SITL + Gazebo or a real PX4 drone. docs/ros.md has the commands and parameters.
+
+What it does, and why (SPEC section 3, and the pains of gym-gazebo / openai_ros):
+- Reads ``<ns>/local_position/pose``, ``<ns>/local_position/velocity_local`` and ``<ns>/state``;
+  sends ``<ns>/setpoint_velocity/cmd_vel`` (agent steps) and ``<ns>/setpoint_position/local``
+  (resets, hover). Non-finite poses and poses older than the last one are rejected.
+- ``clock="realtime"``: steps at 10 Hz of wall clock, as the paper. A background thread streams
+  the current setpoint at ``stream_rate`` (20 Hz, above PX4's 2 Hz) at all times: while the agent
+  computes, during resets, between episodes. A velocity setpoint is held for at most
+  ``velocity_hold`` s; after that the stream hands back to a position hold (hover) where the
+  vehicle then is, so a slow learner never flies the vehicle blind.
+- ``clock="lockstep"`` (sim-node only): every setpoint message advances the simulator exactly one
+  0.1 s control step, so each ``step`` sends one message and waits for the pose it produced. No
+  wall-clock timing enters an episode: it is reproducible to the bit, and as fast as the machine.
+- ``reset(position)`` flies back to the start with position setpoints and waits until the vehicle
+  holds there (within ``hold_tolerance`` m and ``hold_speed`` m/s for ``hold_time`` s), never
+  teleporting (teleports break PX4's estimator; the paper flies back too). Before that, if the
+  vehicle is not in OFFBOARD and armed, it streams setpoints for > 1 s, then switches to OFFBOARD
+  (``<ns>/set_mode``) and arms (``<ns>/cmd/arming``), each with retries and timeouts.
+  ``reset="teleport"`` (sim-node only, test-only) jumps instead: for bit-exact comparisons with
+  ``uavland.backends.embedded.EmbeddedBackend``.
+- Every wait has a wall-clock bound: if the vehicle stops publishing, ``step``/``read``/``reset``
+  raise ``BackendError`` within ``timeout`` s (plus one control step), naming the topic.
+  A restarted vehicle (new sim-node, rebooted MAVROS) is picked up at the next reset.
+- The platform: by default its top centre is at the task's ``platform_center`` in the vehicle's
+  local frame. Otherwise give ``platform=[x, y, z]`` (local frame, m), ``platform_param`` (a ROS
+  parameter holding [x, y, z]) or ``platform_topic`` (geometry_msgs/PoseStamped); it is re-read at
+  every reset. Positions are shifted so the task sees the platform at ``platform_center``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+from uavland.backends.base import BackendError
+from uavland.ros import require_ros, topics
+from uavland.task.landing import LandingParams
+
+CONTROL_DT = 0.1  # s, the paper's 10 Hz (SPEC section 1)
+#: Setpoint messages sent in lockstep before asking for OFFBOARD: 1.1 s of stream (PX4: > 1 s).
+LOCKSTEP_STREAM_STEPS = 11
+RESETS = ("fly", "teleport")
+DEFAULT_PLATFORM_CENTER = LandingParams().platform_center
+
+
+class RosBackend:
+    """One MAVROS vehicle behind ``uavland.backends.base.Backend``. Options: module docstring."""
+
+    control_dt = CONTROL_DT
+
+    def __init__(
+        self,
+        namespace: str = "/mavros",
+        clock: str = "realtime",
+        reset: str = "fly",
+        platform=None,
+        platform_param: str | None = None,
+        platform_topic: str | None = None,
+        platform_center=DEFAULT_PLATFORM_CENTER,
+        timeout: float = 2.0,
+        stale_after: float = 0.5,
+        stream_rate: float = 20.0,
+        velocity_hold: float = 0.3,
+        hold_tolerance: float = 0.15,
+        hold_speed: float = 0.15,
+        hold_time: float = 1.0,
+        reset_timeout: float = 30.0,
+        retries: int = 5,
+        node_name: str = "uavland_env",
+    ):
+        self.rospy = rospy = require_ros()
+        self.ns = topics.check_namespace(namespace)
+        self.clock = topics.check_clock(clock)
+        if reset not in RESETS:
+            raise ValueError(f"reset must be one of {list(RESETS)}, got {reset!r}")
+        if reset == "teleport" and clock != "lockstep":
+            raise ValueError("reset='teleport' is the sim-node's test-only jump and needs clock='lockstep'")
+        self.reset_mode = reset
+        positive = dict(timeout=timeout, stale_after=stale_after, stream_rate=stream_rate,
+                        reset_timeout=reset_timeout, velocity_hold=velocity_hold,
+                        hold_tolerance=hold_tolerance, hold_speed=hold_speed)  # fmt: skip
+        for key, value in positive.items():
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{key} must be a positive number, got {value!r}")
+        if not (isinstance(hold_time, int | float) and hold_time >= 0):
+            raise ValueError(f"hold_time must be >= 0 s, got {hold_time!r}")
+        if stream_rate <= 2.0:
+            raise ValueError(f"stream_rate must exceed PX4's 2 Hz offboard minimum, got {stream_rate!r}")
+        if not (isinstance(retries, int) and retries >= 1):
+            raise ValueError(f"retries must be an int >= 1, got {retries!r}")
+        if sum(x is not None for x in (platform, platform_param, platform_topic)) > 1:
+            raise ValueError("give at most one of platform, platform_param, platform_topic")
+        self.platform_fixed = None if platform is None else _point(platform, "platform")
+        self.platform_param = platform_param
+        self.platform_center = _point(platform_center, "platform_center")
+        self.timeout, self.stale_after, self.velocity_hold = (
+            float(timeout),
+            float(stale_after),
+            float(velocity_hold),
+        )
+        self.stream_period = 1.0 / stream_rate
+        self.hold_tolerance, self.hold_speed, self.hold_time = hold_tolerance, hold_speed, hold_time
+        self.reset_timeout, self.retries = reset_timeout, retries
+        self.offset = np.zeros(3)  # local frame = task frame + offset
+
+        ensure_node(node_name)
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+
+        from uavland.ros.mavros_msgs import State
+
+        self._PoseStamped, self._TwistStamped = PoseStamped, TwistStamped
+        self._cond = threading.Condition()
+        self._pose = self._velocity = self._state = None  # (value, stamp_ns, received monotonic s)
+        self._counts = {"pose": 0, "velocity": 0, "state": 0}
+        self._rejected = {"non-finite": 0, "out of order": 0}
+        self._platform_pose = None
+        self._in_episode = False  # during an episode, a pose older than the last one is rejected
+        n = lambda rel: topics.name(self.ns, rel)  # noqa: E731
+        self._subs = [
+            rospy.Subscriber(n(topics.POSE), PoseStamped, self._on_pose, queue_size=10, tcp_nodelay=True),
+            rospy.Subscriber(
+                n(topics.VELOCITY), TwistStamped, self._on_velocity, queue_size=10, tcp_nodelay=True
+            ),
+            rospy.Subscriber(n(topics.STATE), State, self._on_state, queue_size=10, tcp_nodelay=True),
+        ]
+        if platform_topic is not None:
+            self._subs.append(rospy.Subscriber(platform_topic, PoseStamped, self._on_platform, queue_size=1))
+        self.platform_topic = platform_topic
+        self._pub_vel = rospy.Publisher(n(topics.CMD_VEL), TwistStamped, queue_size=100, tcp_nodelay=True)
+        self._pub_pos = rospy.Publisher(
+            n(topics.SETPOINT_POSITION), PoseStamped, queue_size=100, tcp_nodelay=True
+        )
+
+        # Realtime: the setpoint stream. (kind, vector in the local frame, monotonic s when set)
+        self._setpoint = None
+        self._next_tick = None
+        self._closed = threading.Event()
+        self._streamer = None
+        if clock == "realtime":
+            self._streamer = threading.Thread(
+                target=self._stream, name=f"uavland-stream{self.ns}", daemon=True
+            )
+            self._streamer.start()
+
+    # -- Backend interface -------------------------------------------------------------------
+    def reset(self, position) -> None:
+        target = _point(position, "reset position")
+        self._in_episode = False  # accept a restarted vehicle's stamps (from zero again)
+        self._wait_vehicle()
+        self._refresh_platform()
+        local = target + self.offset
+        if self.clock == "lockstep":
+            self._send("position", local)  # the vehicle is alive and steps (or BackendError)
+        if self.reset_mode == "teleport":
+            self._ensure_offboard(local)
+            self._teleport(local)
+        else:
+            self._fly_to(local)
+        self._next_tick = time.monotonic()
+        self._in_episode = True
+
+    def step(self, velocity_setpoint) -> None:
+        v = np.asarray(velocity_setpoint, dtype=np.float64)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise ValueError(
+                f"velocity setpoint must be a finite [vx, vy, vz] in m/s, got {velocity_setpoint!r}"
+            )
+        self._advance("velocity", v)
+        state = self._state[0]
+        if not (state.mode == topics.OFFBOARD and state.armed):
+            raise BackendError(
+                f"vehicle at {self.ns} left offboard control during the episode (mode {state.mode!r}, "
+                f"armed={state.armed}): PX4 failsafe? The next reset re-engages OFFBOARD"
+            )
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        position, velocity = self.read_local()
+        return (position - self.offset).astype(np.float32), velocity.astype(np.float32)
+
+    def close(self) -> None:
+        self._closed.set()
+        if self._streamer is not None:
+            self._streamer.join(timeout=2.0)
+        for s in self._subs:
+            s.unregister()
+        self._pub_vel.unregister()
+        self._pub_pos.unregister()
+
+    # -- beyond the interface (policy node) ----------------------------------------------------
+    def read_local(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity in the vehicle's local frame (float64), fresh or BackendError."""
+        if self.clock == "realtime":
+            self._wait_fresh_realtime()
+        with self._cond:
+            return self._pose[0].copy(), self._velocity[0].copy()
+
+    def state_age(self) -> float:
+        """Seconds since the last accepted pose arrived (inf if none)."""
+        with self._cond:
+            return math.inf if self._pose is None else time.monotonic() - self._pose[2]
+
+    def hold(self, local_position) -> None:
+        """Hover at ``local_position`` (local frame): position setpoints from now on."""
+        p = _point(local_position, "hold position")
+        if self.clock == "lockstep":
+            self._send("position", p)
+        else:
+            with self._cond:
+                self._setpoint = ("position", p, math.inf)
+
+    def set_mode(self, mode: str) -> None:
+        """Ask for ``mode`` (PX4 custom mode) until the state shows it, with retries; or BackendError."""
+        from uavland.ros.mavros_msgs import SetMode
+
+        self._call_until(topics.SET_MODE, SetMode, dict(base_mode=0, custom_mode=mode),
+                         lambda s: s.mode == mode, f"mode {mode}")  # fmt: skip
+
+    # -- subscriptions -------------------------------------------------------------------------
+    def _accept(self, key: str, value: np.ndarray, stamp_ns: int) -> None:
+        now = time.monotonic()
+        with self._cond:
+            if not np.all(np.isfinite(value)):
+                self._rejected["non-finite"] += 1
+                return
+            last = getattr(self, f"_{key}")
+            if self._in_episode and last is not None and stamp_ns < last[1]:
+                self._rejected["out of order"] += 1
+                return
+            setattr(self, f"_{key}", (value, stamp_ns, now))
+            self._counts[key] += 1
+            self._cond.notify_all()
+
+    def _on_pose(self, msg) -> None:
+        self._accept("pose", topics.vector(msg.pose.position), topics.stamp_ns(msg.header.stamp))
+
+    def _on_velocity(self, msg) -> None:
+        self._accept("velocity", topics.vector(msg.twist.linear), topics.stamp_ns(msg.header.stamp))
+
+    def _on_state(self, msg) -> None:
+        with self._cond:
+            self._state = (msg, topics.stamp_ns(msg.header.stamp), time.monotonic())
+            self._counts["state"] += 1
+            self._cond.notify_all()
+
+    def _on_platform(self, msg) -> None:
+        p = topics.vector(msg.pose.position)
+        if np.all(np.isfinite(p)):
+            with self._cond:
+                self._platform_pose = p
+                self._cond.notify_all()
+
+    # -- waiting -------------------------------------------------------------------------------
+    def _wait(self, predicate, what: str, timeout: float | None = None) -> None:
+        timeout = self.timeout if timeout is None else timeout
+        with self._cond:
+            if self._cond.wait_for(predicate, timeout):
+                return
+        rejected = ", ".join(f"{n} {k}" for k, n in self._rejected.items() if n)
+        raise BackendError(
+            f"vehicle at {self.ns} ({self.clock}): no {what} within {timeout:g} s"
+            + (f" (rejected poses: {rejected})" if rejected else "")
+            + ". Is MAVROS (or `uavland ros sim-node`) running on this ROS master, with this namespace?"
+        )
+
+    def _wait_vehicle(self) -> None:
+        state, pose, velocity = (
+            topics.name(self.ns, t) for t in (topics.STATE, topics.POSE, topics.VELOCITY)
+        )
+        self._wait(lambda: self._state is not None and self._state[0].connected, f"connected {state}")
+        self._wait(lambda: self._pose is not None and self._velocity is not None, f"{pose} and {velocity}")
+        clock_param = topics.sim_name(self.ns, topics.SIM_CLOCK_PARAM)
+        try:
+            sim_clock = self.rospy.get_param(clock_param, None)
+        except Exception:  # noqa: BLE001 (a master without the parameter, or briefly unreachable)
+            sim_clock = None
+        if sim_clock is not None and sim_clock != self.clock:
+            raise BackendError(f"the sim-node at {self.ns} runs clock={sim_clock!r} but this backend has "
+                               f"clock={self.clock!r}: start both with the same --clock")  # fmt: skip
+        if self.clock == "lockstep":  # a lost first command would wait for a step that never comes
+            subscribed = lambda: self._pub_vel.get_num_connections() and self._pub_pos.get_num_connections()  # noqa: E731
+            setpoints = (topics.name(self.ns, t) for t in (topics.CMD_VEL, topics.SETPOINT_POSITION))
+            self._wait(subscribed, "subscriber to {} and {}".format(*setpoints))
+
+    def _wait_fresh_realtime(self) -> None:
+        def fresh(sample) -> bool:
+            return sample is not None and time.monotonic() - sample[2] <= self.stale_after
+
+        pose, velocity = (topics.name(self.ns, t) for t in (topics.POSE, topics.VELOCITY))
+        self._wait(lambda: fresh(self._pose) and fresh(self._velocity),
+                   f"fresh (< {self.stale_after:g} s old) {pose} and {velocity}")  # fmt: skip
+
+    # -- sending ---------------------------------------------------------------------------
+    def _message(self, kind: str, vector: np.ndarray):
+        if kind == "velocity":
+            msg = self._TwistStamped()
+            topics.set_vector(msg.twist.linear, vector)  # yaw rate 0: yaw held
+        else:
+            msg = self._PoseStamped()
+            topics.set_vector(msg.pose.position, vector)
+            msg.pose.orientation.w = 1.0  # yaw 0, as the task holds it
+        msg.header.stamp = self.rospy.Time.now()
+        msg.header.frame_id = "map"
+        return msg
+
+    def _send(self, kind: str, vector: np.ndarray) -> None:
+        """Lockstep: one setpoint = one control step; wait for the pose and velocity it produced."""
+        with self._cond:
+            before = self._counts["pose"], self._counts["velocity"]
+        (self._pub_vel if kind == "velocity" else self._pub_pos).publish(self._message(kind, vector))
+        self._wait(lambda: self._counts["pose"] > before[0] and self._counts["velocity"] > before[1],
+                   f"{topics.name(self.ns, topics.POSE)} after a setpoint (lockstep)")  # fmt: skip
+
+    def _advance(self, kind: str, vector: np.ndarray) -> None:
+        """Hold a setpoint for one control step (either clock)."""
+        if self.clock == "lockstep":
+            self._send(kind, vector)
+            return
+        now = time.monotonic()
+        with self._cond:
+            self._setpoint = (kind, vector, now)
+        self._publish_now()
+        if self._next_tick is None or now - self._next_tick > CONTROL_DT:
+            self._next_tick = now  # fell behind (slow agent): start a new 10 Hz schedule
+        self._next_tick += CONTROL_DT
+        while (delay := self._next_tick - time.monotonic()) > 0:
+            if self._closed.wait(delay):
+                raise BackendError(f"backend for {self.ns} was closed")
+        self._wait_fresh_realtime()
+
+    def _publish_now(self) -> None:
+        with self._cond:
+            setpoint = self._setpoint
+        if setpoint is None:
+            return
+        kind, vector, since = setpoint
+        if kind == "velocity" and time.monotonic() - since > self.velocity_hold:
+            # The agent has not spoken for too long: hover where the vehicle is now.
+            with self._cond:
+                here = self._pose[0].copy() if self._pose is not None else None
+                if here is not None and self._setpoint is setpoint:
+                    self._setpoint = ("position", here, math.inf)
+                setpoint = self._setpoint
+            kind, vector, _ = setpoint
+            if kind == "velocity":
+                vector = np.zeros(3)
+        (self._pub_vel if kind == "velocity" else self._pub_pos).publish(self._message(kind, vector))
+
+    def _stream(self) -> None:
+        """Realtime: the setpoint stream PX4 needs, at all times while the backend is open."""
+        while not self._closed.wait(self.stream_period):
+            if self.rospy.is_shutdown():
+                return
+            try:
+                self._publish_now()
+            except Exception as err:  # noqa: BLE001 (keep streaming through a transient error)
+                self.rospy.logwarn_throttle(5.0, f"uavland: setpoint stream {self.ns}: {err}")
+
+    # -- reset ---------------------------------------------------------------------------------
+    def _call(self, service: str, srv_class, request: dict):
+        name = topics.name(self.ns, service) if not service.startswith("/") else service
+        try:
+            self.rospy.wait_for_service(name, timeout=self.timeout)
+            return self.rospy.ServiceProxy(name, srv_class)(**request)
+        except (self.rospy.ROSException, self.rospy.ServiceException) as err:
+            raise BackendError(f"service {name} did not answer within {self.timeout:g} s: {err}") from err
+
+    def _call_until(self, service: str, srv_class, request: dict, done, what: str, between=None) -> None:
+        """Call a service until the vehicle's state shows ``done``: PX4 may refuse or lag a request."""
+        for _ in range(self.retries):
+            with self._cond:
+                if done(self._state[0]):
+                    return
+            self._call(service, srv_class, request)
+            try:
+                self._wait(lambda: done(self._state[0]), what, timeout=1.0)
+                return
+            except BackendError:
+                if between is not None:
+                    between()
+        state = self._state[0] if self._state else None
+        raise BackendError(
+            f"vehicle at {self.ns} refused {what} {self.retries} times "
+            f"(mode {getattr(state, 'mode', None)!r}, armed={getattr(state, 'armed', None)}); "
+            f"PX4 needs a setpoint stream (> 2 Hz for > 1 s) "
+            f"before OFFBOARD and a healthy estimator to arm"
+        )
+
+    def _offboard_and_armed(self) -> bool:
+        with self._cond:
+            state = self._state[0]
+        return state.mode == topics.OFFBOARD and state.armed
+
+    def _ensure_offboard(self, local_target: np.ndarray) -> None:
+        """Stream, then OFFBOARD, then arm (PX4 refuses OFFBOARD without a prior stream)."""
+        from uavland.ros.mavros_msgs import CommandBool, SetMode
+
+        if self._offboard_and_armed():
+            return
+
+        if self.clock == "lockstep":
+            for _ in range(LOCKSTEP_STREAM_STEPS):
+                self._send("position", local_target)
+            keep_streaming = lambda: self._send("position", local_target)  # noqa: E731
+        else:
+            with self._cond:
+                self._setpoint = ("position", local_target, math.inf)
+            self._closed.wait(1.0 + 3 * self.stream_period)
+            keep_streaming = None
+        self._call_until(topics.SET_MODE, SetMode, dict(base_mode=0, custom_mode=topics.OFFBOARD),
+                         lambda s: s.mode == topics.OFFBOARD, "OFFBOARD", keep_streaming)  # fmt: skip
+        self._call_until(topics.ARMING, CommandBool, dict(value=True), lambda s: s.armed, "arming",
+                         keep_streaming)  # fmt: skip
+
+    def _fly_to(self, local_target: np.ndarray) -> None:
+        """Fly to the target with position setpoints until the vehicle holds there."""
+        need = round(self.hold_time / CONTROL_DT)
+        held = 0
+        for _ in range(math.ceil(self.reset_timeout / CONTROL_DT)):
+            self._ensure_offboard(local_target)  # also after a failsafe or a restarted vehicle
+            self._advance("position", local_target)
+            position, velocity = self.read_local()
+            close = np.linalg.norm(position - local_target) <= self.hold_tolerance
+            held = held + 1 if close and np.linalg.norm(velocity) <= self.hold_speed else 0
+            if held > need:
+                with self._cond:
+                    self._setpoint = ("position", local_target, math.inf)
+                return
+        raise BackendError(
+            f"vehicle at {self.ns} did not hold the start {local_target.tolist()} (local frame) within "
+            f"{self.reset_timeout:g} s of flying back (last position {position.tolist()})"
+        )
+
+    def _teleport(self, local_target: np.ndarray) -> None:
+        from std_srvs.srv import Trigger
+
+        self._send("position", local_target)  # the sim-node jumps to the last position setpoint
+        with self._cond:
+            before = self._counts["pose"]
+        reply = self._call(topics.sim_name(self.ns, topics.SIM_TELEPORT), Trigger, {})
+        if not reply.success:
+            raise BackendError(f"sim-node at {self.ns} refused to teleport: {reply.message}")
+        expected = local_target.astype(np.float32).astype(np.float64)  # the simulator's precision
+        self._wait(lambda: self._counts["pose"] > before and np.array_equal(self._pose[0], expected),
+                   f"{topics.name(self.ns, topics.POSE)} after teleport")  # fmt: skip
+
+    def _refresh_platform(self) -> None:
+        if self.platform_fixed is not None:
+            platform = self.platform_fixed
+        elif self.platform_param is not None:
+            try:
+                platform = _point(
+                    self.rospy.get_param(self.platform_param), f"parameter {self.platform_param}"
+                )
+            except KeyError as err:
+                raise BackendError(
+                    f"ROS parameter {self.platform_param} (platform [x, y, z]) is not set"
+                ) from err
+        elif self.platform_topic is not None:
+            self._wait(lambda: self._platform_pose is not None, f"platform pose on {self.platform_topic}")
+            with self._cond:
+                platform = self._platform_pose.copy()
+        else:
+            platform = self.platform_center
+        self.offset = platform - self.platform_center
+
+
+def ensure_node(name: str = "uavland_env") -> None:
+    """Start this process's ROS node if it has none, after checking the master answers (rospy
+    would otherwise wait for it forever)."""
+    rospy = require_ros()
+    if rospy.core.is_initialized():
+        return
+    import os
+    import socket
+
+    import rosgraph
+
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311/")
+    previous = socket.getdefaulttimeout()
+    socket.setdefaulttimeout(2.0)
+    try:
+        online = rosgraph.Master("/uavland").is_online()
+    finally:
+        socket.setdefaulttimeout(previous)
+    if not online:
+        raise BackendError(f"no ROS master answers at ROS_MASTER_URI={uri}: start `roscore` (or PX4's launch "
+                           f"file) first, or point ROS_MASTER_URI at it")  # fmt: skip
+    rospy.init_node(name, anonymous=True, disable_signals=True)
+
+
+def _point(value, what: str) -> np.ndarray:
+    p = np.asarray(value, dtype=np.float64)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"{what} must be a finite [x, y, z] in m, got {value!r}")
+    return p

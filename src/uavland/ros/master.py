@@ -1,0 +1,111 @@
+"""A private rosmaster on a free loopback port, for tests, benchmarks and local training.
+
+ROS 1 nodes find each other through one master. Starting our own, on 127.0.0.1 and a port the
+OS picked, keeps several test runs (and a user's own roscore on 11311) from ever meeting.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+import xmlrpc.client
+
+#: Seconds to wait for the master to answer after it is started.
+START_TIMEOUT = 15.0
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def ros_environment(uri: str, home: str | None = None) -> dict[str, str]:
+    """Environment variables that point a ROS 1 process at the master ``uri`` over loopback."""
+    env = {"ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
+    if home:
+        env["ROS_HOME"] = home  # logs go here, not to ~/.ros
+    return env
+
+
+class RosMaster:
+    """``with RosMaster() as master:`` runs ``rosmaster --core`` until the block ends.
+
+    ``master.env`` holds the environment for child processes; ``master.apply()`` sets it in this
+    process (before ``rospy.init_node``)."""
+
+    def __init__(self, port: int | None = None):
+        self.port = port or free_port()
+        self.uri = f"http://127.0.0.1:{self.port}/"
+        self.home = tempfile.mkdtemp(prefix="uavland-ros-")
+        self.env = ros_environment(self.uri, self.home)
+        self.process: subprocess.Popen | None = None
+
+    def start(self) -> RosMaster:
+        exe = shutil.which("rosmaster")
+        if exe is None:
+            from uavland.ros import ROS_PACKAGES
+
+            raise FileNotFoundError(
+                f"rosmaster not found on PATH: install ROS 1 with scripts/setup.sh or "
+                f"`sudo apt-get install {ROS_PACKAGES}`"
+            )
+        self.process = subprocess.Popen(
+            [exe, "--core", "-p", str(self.port), "-w", "2"],
+            env={**os.environ, **self.env},
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        deadline = time.monotonic() + START_TIMEOUT
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"rosmaster exited with code {self.process.returncode} (port {self.port})")
+            if self.is_up():
+                return self
+            time.sleep(0.05)
+        self.stop()
+        raise TimeoutError(f"rosmaster on {self.uri} did not answer within {START_TIMEOUT} s")
+
+    def is_up(self) -> bool:
+        try:
+            proxy = xmlrpc.client.ServerProxy(self.uri)
+            socket.setdefaulttimeout(1.0)
+            code, _, _ = proxy.getPid("/uavland")
+            return code == 1
+        except OSError:
+            return False
+        finally:
+            socket.setdefaulttimeout(None)
+
+    def apply(self) -> None:
+        os.environ.update(self.env)
+
+    def stop(self) -> None:
+        if self.process is not None and self.process.poll() is None:
+            stop_process(self.process)
+        self.process = None
+        shutil.rmtree(self.home, ignore_errors=True)
+
+    def __enter__(self) -> RosMaster:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def stop_process(process: subprocess.Popen, timeout: float = 5.0) -> None:
+    """SIGINT (ROS nodes shut down cleanly on it), then SIGKILL if it has not exited in time."""
+    if process.poll() is not None:
+        return
+    process.send_signal(signal.SIGINT)
+    try:
+        process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(timeout)

@@ -1,0 +1,395 @@
+"""``uavland ros sim-node``: the embedded simulator served as a ROS node that looks like MAVROS + PX4.
+
+The node offers MAVROS's topics and services (``uavland.ros.topics``) and applies PX4's offboard
+rules, so that code written against it flies a real PX4 (SITL + Gazebo, or a drone) through a real
+MAVROS unchanged. It is what the tests, and users without PX4, run against.
+
+Two clocks:
+- ``realtime``: the vehicle advances with the wall clock (``rate`` physics chunks per second,
+  default 50 Hz) under the latest setpoint, as PX4 SITL + Gazebo do. Stamps are wall time.
+- ``lockstep``: the vehicle advances exactly one control step (0.1 s) per setpoint message and
+  publishes ``/clock``; time stands still in between. Training through ROS then runs as fast as
+  the machine allows and is reproducible to the bit: the same jitted ``control_step`` as
+  ``uavland.backends.embedded.EmbeddedBackend``, without the step-timing jitter of pausing and
+  unpausing Gazebo. Stamps are simulated time.
+
+PX4's offboard rules (PX4 user guide, "Offboard Mode"; commander's offboard checks), in the
+node's clock (simulated time in lockstep):
+- OFFBOARD is accepted only while a setpoint stream runs: setpoints at least every
+  ``1 / MIN_STREAM_RATE`` s for at least ``MIN_STREAM_DURATION`` s. Otherwise the mode request is
+  sent (``mode_sent=True``, as MAVROS answers) but the vehicle stays in its mode.
+- In OFFBOARD, if no setpoint arrives for ``COM_OF_LOSS_T`` s the vehicle fails safe: Hold
+  (``AUTO.LOITER``, position hold where it is; PX4's default) or Land (``--offboard-loss land``).
+- Arming is refused in OFFBOARD without a stream; disarming is refused in the air.
+- ``AUTO.LAND`` descends at ``MPC_LAND_SPEED`` holding x, y, and disarms on the ground.
+
+Not MAVROS, test-only: ``<parent>/uavland_sim/teleport`` (std_srvs/Trigger) puts the vehicle
+hovering at the last position setpoint. The landing backend uses it only with
+``reset="teleport"``, for bit-exact comparisons with the embedded backend; the default reset
+flies back, as the paper does and as a real vehicle must.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from uavland.backends.embedded import SimParams, control_step, hover_at
+from uavland.ros import topics
+from uavland.struct import replace
+
+COM_OF_LOSS_T = 1.0  # s, PX4 default: offboard lost after this long without a setpoint
+MIN_STREAM_RATE = 2.0  # Hz, PX4: "stream at > 2 Hz before switching to offboard"
+MIN_STREAM_DURATION = 1.0  # s of stream before OFFBOARD is accepted
+MPC_LAND_SPEED = 0.7  # m/s, PX4 default descent speed in Land mode
+LANDED_HEIGHT = 0.05  # m, body origin above the ground counted as landed (the gear rests ~0.01 m in)
+LANDED_SPEED = 0.2  # m/s
+STATE_PERIOD = 1.0  # s, MAVROS publishes state on every heartbeat (1 Hz) and on changes
+SETTLE_STEPS = 20  # control steps on the ground at start, so the gear has settled
+OFFBOARD_LOSS_ACTIONS = {"hold": topics.HOLD, "land": topics.LAND}
+#: PX4 modes the simulated FCU flies; other PX4 modes are sent (known to MAVROS) but refused.
+FLOWN_MODES = (topics.OFFBOARD, topics.HOLD, topics.LAND)
+
+
+@dataclass
+class Setpoint:
+    position: np.ndarray | None  # world ENU, m (None: velocity only)
+    velocity: np.ndarray  # world ENU, m/s (feed-forward when position is given)
+
+
+def _known_px4_modes() -> set[str]:
+    from uavland.ros.mavros_msgs import State
+
+    return {getattr(State, n) for n in dir(State) if n.startswith("MODE_PX4_")}
+
+
+class SimVehicle:
+    """One simulated PX4 vehicle: the embedded simulator plus PX4's mode and offboard logic.
+
+    No ROS here (the node below adds it); ``now`` is the vehicle's own clock, in ns."""
+
+    def __init__(
+        self, params: SimParams, spawn, offboard_loss: str = "hold", loss_timeout: float = COM_OF_LOSS_T
+    ):
+        if offboard_loss not in OFFBOARD_LOSS_ACTIONS:
+            raise ValueError(
+                f"offboard_loss must be one of {sorted(OFFBOARD_LOSS_ACTIONS)}, got {offboard_loss!r}"
+            )
+        spawn = np.asarray(spawn, dtype=np.float32)
+        if spawn.shape != (3,) or not np.all(np.isfinite(spawn)):
+            raise ValueError(f"spawn must be a finite world position [x, y, z] in m, got {spawn!r}")
+        self.params = params
+        self.loss_action = OFFBOARD_LOSS_ACTIONS[offboard_loss]
+        self.loss_timeout_ns = int(loss_timeout * 1e9)
+        self.step_ns = int(round(params.control_dt * 1e9))
+        # One jit for all calls; the armed, velocity-only call is made exactly as EmbeddedBackend
+        # makes it, so lockstep episodes reproduce it bit for bit.
+        self._step = jax.jit(control_step)
+        self.now = 0
+        self.armed = False
+        self.mode = topics.HOLD
+        self.setpoint: Setpoint | None = None
+        self.last_setpoint = None  # ns
+        self.stream_start = None  # ns: first setpoint of the current unbroken stream
+        self.hold_position = spawn
+        self.state = hover_at(params, jnp.asarray(spawn))
+        for _ in range(SETTLE_STEPS):  # rest on the ground, rotors stopped
+            self.state = self._step(params, self.state, jnp.zeros(3, jnp.float32), None, False)
+        self.state = replace(self.state, time=jnp.zeros((), jnp.float32))
+        # Compile the other calls now: a first compile (seconds) must not look like a dead vehicle.
+        zero = jnp.zeros(3, jnp.float32)
+        jax.block_until_ready(self._step(params, self.state, zero))
+        jax.block_until_ready(self._step(params, self.state, zero, jnp.asarray(spawn)))
+        self.failsafe_events = 0
+
+    # -- readings ----------------------------------------------------------------------------
+    def position(self) -> np.ndarray:
+        return np.asarray(self.state.position)
+
+    def velocity(self) -> np.ndarray:
+        return np.asarray(self.state.velocity)
+
+    def attitude(self) -> np.ndarray:
+        return np.asarray(self.state.attitude)
+
+    def landed(self) -> bool:
+        return bool(self.position()[2] <= LANDED_HEIGHT and np.linalg.norm(self.velocity()) <= LANDED_SPEED)
+
+    # -- commands ----------------------------------------------------------------------------
+    def receive_setpoint(self, setpoint: Setpoint) -> None:
+        gap = int(1e9 / MIN_STREAM_RATE)
+        if self.last_setpoint is None or self.now - self.last_setpoint > gap:
+            self.stream_start = self.now
+        self.last_setpoint = self.now
+        self.setpoint = setpoint
+
+    def stream_ok(self) -> bool:
+        """PX4's "offboard control signal": a setpoint stream that is fresh and has run long enough."""
+        if self.last_setpoint is None:
+            return False
+        fresh = self.now - self.last_setpoint <= int(1e9 / MIN_STREAM_RATE)
+        return fresh and self.now - self.stream_start >= int(MIN_STREAM_DURATION * 1e9)
+
+    def set_mode(self, mode: str) -> tuple[bool, bool]:
+        """(mode_sent, accepted): MAVROS sends any mode it knows; the FCU may still refuse it."""
+        if mode not in _known_px4_modes():
+            return False, False
+        if mode not in FLOWN_MODES or (mode == topics.OFFBOARD and not self.stream_ok()):
+            return True, False
+        self._enter(mode)
+        return True, True
+
+    def arm(self, value: bool) -> tuple[bool, int]:
+        """(success, MAV_RESULT) of MAV_CMD_COMPONENT_ARM_DISARM."""
+        if value:
+            if self.mode == topics.OFFBOARD and not self.stream_ok():
+                return False, topics.MAV_RESULT_TEMPORARILY_REJECTED
+            if not self.armed:
+                self.hold_position = self.position()
+            self.armed = True
+        else:
+            if self.armed and not self.landed():
+                return False, topics.MAV_RESULT_TEMPORARILY_REJECTED
+            self.armed = False
+        return True, topics.MAV_RESULT_ACCEPTED
+
+    def teleport(self) -> tuple[bool, str]:
+        """Test-only: hover at the last position setpoint, as ``EmbeddedBackend.reset`` would."""
+        if self.setpoint is None or self.setpoint.position is None:
+            return False, "teleport needs a position setpoint first (setpoint_position/local)"
+        self.state = hover_at(self.params, jnp.asarray(self.setpoint.position, jnp.float32))
+        self.hold_position = np.asarray(self.setpoint.position, np.float32)
+        return True, f"hovering at {self.setpoint.position.tolist()}"
+
+    def _enter(self, mode: str) -> None:
+        if mode != self.mode and mode in (topics.HOLD, topics.LAND):
+            self.hold_position = self.position()
+        self.mode = mode
+
+    # -- time --------------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance one control step under the current mode."""
+        if self.mode == topics.OFFBOARD and self.now - self.last_setpoint > self.loss_timeout_ns:
+            self.failsafe_events += 1
+            self._enter(self.loss_action)
+        p, s = self.params, self.state
+        if not self.armed:
+            self.state = self._step(p, s, jnp.zeros(3, jnp.float32), None, False)
+        elif self.mode == topics.OFFBOARD and self.setpoint.position is None:
+            self.state = self._step(p, s, jnp.asarray(self.setpoint.velocity, jnp.float32))
+        elif self.mode == topics.OFFBOARD:
+            sp = self.setpoint
+            self.state = self._step(
+                p, s, jnp.asarray(sp.velocity, jnp.float32), jnp.asarray(sp.position, jnp.float32)
+            )
+        elif self.mode == topics.HOLD:
+            self.state = self._step(
+                p, s, jnp.zeros(3, jnp.float32), jnp.asarray(self.hold_position, jnp.float32)
+            )
+        else:  # LAND: hold x, y (MPC_XY_P), sink at MPC_LAND_SPEED, disarm on the ground
+            xy = p.px4.xy_pos_p * (self.hold_position[:2] - self.position()[:2])
+            velocity = np.array([xy[0], xy[1], -MPC_LAND_SPEED], np.float32)
+            self.state = self._step(p, s, jnp.asarray(velocity))
+            if self.landed():
+                self.armed = False
+        self.now += self.step_ns
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate ``v`` by the unit quaternion ``q = (w, x, y, z)``."""
+    w, u = q[0], q[1:]
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+class SimNode:
+    """The ROS side: MAVROS's topics and services around a ``SimVehicle``."""
+
+    def __init__(
+        self,
+        namespace: str = "/mavros",
+        clock: str = "realtime",
+        spawn=(0.0, 0.0, 0.0),
+        rate: float = 50.0,
+        offboard_loss: str = "hold",
+        loss_timeout: float = COM_OF_LOSS_T,
+        publish_clock: bool = True,
+    ):
+        from uavland.ros import require_ros
+
+        rospy = require_ros()
+        self.rospy = rospy
+        self.ns = topics.check_namespace(namespace)
+        self.clock = topics.check_clock(clock)
+        if not (math.isfinite(rate) and 1.0 <= rate <= 250.0):
+            raise ValueError(f"rate must be in [1, 250] Hz, got {rate!r}")
+        if clock == "lockstep":
+            params = SimParams()  # one agent step per setpoint message
+        else:  # finer chunks so a setpoint takes effect within 1/rate s, as on PX4
+            physics_dt = SimParams().physics_dt
+            params = SimParams(control_dt=physics_dt * max(1, round(1.0 / rate / physics_dt)))
+        self.vehicle = SimVehicle(params, spawn, offboard_loss, loss_timeout)
+        self.lock = threading.Lock()
+        self.publish_clock = publish_clock and clock == "lockstep"
+        self.wall_start = time.time_ns()
+        self.last_state_publish = None
+        self.last_state = None
+
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from rosgraph_msgs.msg import Clock
+        from std_srvs.srv import Trigger
+
+        from uavland.ros.mavros_msgs import CommandBool, PositionTarget, SetMode, State
+
+        n = lambda rel: topics.name(self.ns, rel)  # noqa: E731
+        latch = clock == "lockstep"  # in lockstep nothing moves between commands: late joiners need the last
+        self.pub_pose = rospy.Publisher(n(topics.POSE), PoseStamped, queue_size=10, latch=latch)
+        self.pub_velocity = rospy.Publisher(n(topics.VELOCITY), TwistStamped, queue_size=10, latch=latch)
+        self.pub_state = rospy.Publisher(n(topics.STATE), State, queue_size=10, latch=True)
+        self.pub_clock = (
+            rospy.Publisher(topics.CLOCK, Clock, queue_size=10, latch=True) if self.publish_clock else None
+        )
+        self._msg = {"pose": PoseStamped, "twist": TwistStamped, "state": State, "clock": Clock}
+        rospy.set_param(topics.sim_name(self.ns, topics.SIM_CLOCK_PARAM), clock)
+        self.subs = [
+            rospy.Subscriber(n(topics.CMD_VEL), TwistStamped, self._on_cmd_vel, queue_size=100),
+            rospy.Subscriber(n(topics.SETPOINT_POSITION), PoseStamped, self._on_position, queue_size=100),
+            rospy.Subscriber(n(topics.SETPOINT_RAW), PositionTarget, self._on_raw, queue_size=100),
+        ]
+        self.services = [
+            rospy.Service(n(topics.SET_MODE), SetMode, self._on_set_mode),
+            rospy.Service(n(topics.ARMING), CommandBool, self._on_arming),
+            rospy.Service(topics.sim_name(self.ns, topics.SIM_TELEPORT), Trigger, self._on_teleport),
+        ]
+        with self.lock:
+            self._publish(force_state=True)
+
+    # -- time stamps -------------------------------------------------------------------------
+    def _stamp_ns(self) -> int:
+        return self.vehicle.now if self.clock == "lockstep" else self.wall_start + self.vehicle.now
+
+    # -- publishing (caller holds the lock) --------------------------------------------------
+    def _publish(self, force_state: bool = False) -> None:
+        v, stamp_ns = self.vehicle, self._stamp_ns()
+        stamp = topics.stamp(stamp_ns)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(self._msg["clock"](clock=stamp))
+        pose = self._msg["pose"]()
+        pose.header.stamp, pose.header.frame_id = stamp, "map"
+        topics.set_vector(pose.pose.position, v.position())
+        q = v.attitude()
+        o = pose.pose.orientation
+        o.w, o.x, o.y, o.z = (float(c) for c in q)
+        twist = self._msg["twist"]()
+        twist.header.stamp, twist.header.frame_id = stamp, "map"
+        topics.set_vector(twist.twist.linear, v.velocity())
+        topics.set_vector(twist.twist.angular, _rotate(q, np.asarray(v.state.body_rates, np.float64)))
+        self.pub_pose.publish(pose)
+        self.pub_velocity.publish(twist)
+        state = (v.armed, v.mode)
+        due = self.last_state_publish is None or stamp_ns - self.last_state_publish >= int(STATE_PERIOD * 1e9)
+        if force_state or due or state != self.last_state:
+            msg = self._msg["state"](connected=True, armed=v.armed, guided=v.mode in FLOWN_MODES, mode=v.mode)
+            msg.manual_input = False
+            msg.system_status = topics.MAV_STATE_ACTIVE if v.armed else topics.MAV_STATE_STANDBY
+            msg.header.stamp = stamp
+            self.pub_state.publish(msg)
+            self.last_state_publish, self.last_state = stamp_ns, state
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _setpoint(self, setpoint: Setpoint) -> None:
+        if not (
+            np.all(np.isfinite(setpoint.velocity))
+            and (setpoint.position is None or np.all(np.isfinite(setpoint.position)))
+        ):
+            self.rospy.logwarn_throttle(5.0, "uavland sim-node: ignoring a non-finite setpoint")
+            return
+        with self.lock:
+            self.vehicle.receive_setpoint(setpoint)
+            if self.clock == "lockstep":
+                self.vehicle.step()
+                self._publish()
+
+    def _on_cmd_vel(self, msg) -> None:
+        self._setpoint(Setpoint(None, topics.vector(msg.twist.linear)))
+
+    def _on_position(self, msg) -> None:
+        self._setpoint(Setpoint(topics.vector(msg.pose.position), np.zeros(3)))
+
+    def _on_raw(self, msg) -> None:
+        from uavland.ros.mavros_msgs import PositionTarget as PT
+
+        mask = msg.type_mask
+        use_position = not mask & (PT.IGNORE_PX | PT.IGNORE_PY | PT.IGNORE_PZ)
+        use_velocity = not mask & (PT.IGNORE_VX | PT.IGNORE_VY | PT.IGNORE_VZ)
+        position = topics.vector(msg.position) if use_position else None
+        velocity = topics.vector(msg.velocity) if use_velocity else np.zeros(3)
+        if position is None and not use_velocity:
+            self.rospy.logwarn_throttle(5.0, "uavland sim-node: setpoint_raw needs position and/or velocity")
+            return
+        self._setpoint(Setpoint(position, velocity))
+
+    def _on_set_mode(self, req):
+        with self.lock:
+            sent, _ = self.vehicle.set_mode(req.custom_mode)
+            self._publish_state_now()
+        return sent
+
+    def _on_arming(self, req):
+        with self.lock:
+            success, result = self.vehicle.arm(bool(req.value))
+            self._publish_state_now()
+        return success, result
+
+    def _on_teleport(self, _req):
+        with self.lock:
+            ok, message = self.vehicle.teleport()
+            if ok:
+                self._publish(force_state=True)
+        return ok, message
+
+    def _publish_state_now(self) -> None:
+        if (self.vehicle.armed, self.vehicle.mode) != self.last_state:
+            self._publish(force_state=True)
+
+    # -- running -----------------------------------------------------------------------------
+    def spin(self) -> None:
+        """Lockstep: serve until shutdown. Realtime: advance with the wall clock until shutdown."""
+        rospy = self.rospy
+        if self.clock == "lockstep":
+            while not rospy.is_shutdown():
+                time.sleep(0.1)
+            return
+        period = self.vehicle.step_ns
+        next_tick = time.monotonic_ns()
+        while not rospy.is_shutdown():
+            with self.lock:
+                self.vehicle.step()
+                self._publish()
+            next_tick += period
+            delay = next_tick - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+            elif delay < -10 * period:  # far behind (machine busy): run slower than real time
+                next_tick = time.monotonic_ns()
+
+
+def run(namespace: str, clock: str, spawn, rate: float, offboard_loss: str, loss_timeout: float,
+        publish_clock: bool = True) -> int:  # fmt: skip
+    """Start the node (its name follows the namespace, so several vehicles can run) and spin."""
+    from uavland.ros import require_ros
+
+    rospy = require_ros()
+    ns = topics.check_namespace(namespace)
+    node_name = ns.rsplit("/", 1)[0].strip("/").replace("/", "_") + "_" if ns.count("/") > 1 else ""
+    rospy.init_node(node_name + "uavland_sim", disable_signals=False)
+    node = SimNode(ns, clock, spawn, rate, offboard_loss, loss_timeout, publish_clock)
+    rospy.loginfo(f"uavland sim-node: {ns} ({clock}), vehicle on the ground at {list(spawn)}")
+    print(f"uavland sim-node ready: namespace {ns}, clock {clock}", flush=True)
+    node.spin()
+    return 0
