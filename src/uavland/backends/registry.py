@@ -8,7 +8,9 @@ import importlib
 from uavland.backends.base import Backend
 
 #: name -> "module:factory". The embedded simulator is the default and needs no entry.
-BACKENDS: dict[str, str] = {}
+BACKENDS: dict[str, str] = {
+    "ros": "uavland.ros.backend:RosBackend",
+}
 
 
 def make(name: str, **options) -> Backend:
