@@ -1,0 +1,120 @@
+"""``uavland compare``: the paper's experiment (Figs. 5-7), every algorithm x seed under the same
+schedule, with statistics, figures and a report (``uavland.experiments``)."""
+
+from __future__ import annotations
+
+import json
+
+DEFAULT_ALGOS = "ddpg,td3,sac-v,sac,sac-anneal"
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "compare",
+        help="train several algorithms x seeds under identical conditions; results.json, figures, REPORT.md",
+        description="Reproduce the paper's comparison: train every (algorithm, seed), evaluate on a fixed "
+        "schedule, write DIR/results.json, figures (PNG+SVG) and DIR/REPORT.md.",
+    )
+    p.add_argument("--algos", default=DEFAULT_ALGOS,
+                   help=f"comma-separated algorithms (default {DEFAULT_ALGOS}); also pd, zero (references) "
+                   "or package.module:function")  # fmt: skip
+    p.add_argument("--episodes", type=int, default=1200, help="training episodes per run (default 1200)")
+    p.add_argument("--seeds", type=int, default=5, help="seeds per algorithm: 0..N-1 (default 5)")
+    p.add_argument("--eval-every", type=int, default=None, help="episodes between evaluations (default 20)")
+    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default 100)")
+    p.add_argument("--out", help="output directory (new)")
+    p.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR: skip finished runs")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    p.add_argument("--seeds-per-call", type=int, default=0,
+                   help="seeds of one algorithm trained in one compiled call (default 0: all)")
+    p.add_argument("--retries", type=int, default=2, help="resubmissions of a failed call (default 2)")
+    p.add_argument("--ray-address", default=None,
+                   help="run the calls as tasks on this Ray cluster ('auto' or host:port); "
+                   "needs uavland[ray]")
+    p.add_argument("--set", action="append", default=[], metavar="ALGO:KEY=VALUE",
+                   help="hyperparameter override for one algorithm, e.g. sac:agent.critic_lr=3e-4 "
+                   "(repeatable)")
+    p.add_argument("--grid", action="append", default=[], metavar="ALGO:KEY=V1,V2",
+                   help="sweep a hyperparameter: adds the variant ALGO@KEY=V per value (repeatable)")
+    p.set_defaults(func=run_compare)
+
+
+def _split_override(item: str, flag: str) -> tuple[str, str, str]:
+    algo, sep, rest = item.partition(":")
+    if not sep or "=" not in rest:
+        raise ValueError(f"{flag} must look like ALGO:KEY=VALUE (e.g. sac:agent.alpha=0.1), got {item!r}")
+    key, _, value = rest.partition("=")
+    return algo.strip(), key.strip(), value
+
+
+def _parse_value(raw: str):
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
+def build_config(args):
+    from uavland.experiments.runs import Schedule
+    from uavland.experiments.sweep import SweepConfig
+
+    algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    options: dict[str, dict] = {}
+    for item in args.set:
+        algo, key, value = _split_override(item, "--set")
+        if algo not in algos:
+            raise ValueError(f"--set {item!r}: {algo!r} is not in --algos {algos}")
+        options.setdefault(algo, {})[key] = _parse_value(value)
+    for item in args.grid:
+        algo, key, values = _split_override(item, "--grid")
+        if algo not in algos:
+            raise ValueError(f"--grid {item!r}: {algo!r} is not in --algos {algos}")
+        for raw in values.split(","):
+            variant = f"{algo}@{key.split('.')[-1]}={raw}"
+            algos.append(variant)
+            options[variant] = {**options.get(algo, {}), key: _parse_value(raw)}
+    schedule = Schedule(
+        episodes=args.episodes,
+        **{k: v for k, v in (("eval_every", args.eval_every), ("eval_episodes", args.eval_episodes)) if v},
+    )
+    return SweepConfig(algos=tuple(dict.fromkeys(algos)), seeds=tuple(range(args.seeds)), schedule=schedule,
+                       options=options, seeds_per_call=args.seeds_per_call, retries=args.retries)  # fmt: skip
+
+
+def run_compare(args) -> int:
+    from pathlib import Path
+
+    from uavland.experiments import figures, report, results, sweep
+    from uavland.experiments.runs import resolve
+
+    if bool(args.out) == bool(args.resume):
+        raise ValueError("give exactly one of --out DIR (a new sweep) or --resume DIR")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.resume:
+        out = Path(args.resume)
+        config = sweep.load_config(out)
+    else:
+        out = Path(args.out)
+        config = build_config(args)
+    for algo in config.algos:
+        resolve(algo)  # fail now, not in a worker, on a misspelt algorithm
+    try:
+        data = sweep.sweep(
+            config, out, workers=args.workers, ray_address=args.ray_address, resume=bool(args.resume)
+        )
+    except RuntimeError as err:
+        print(f"uavland compare: {err}")
+        data = results.load(out / "results.json")
+        if not data["runs"]:
+            return 1
+    written = figures.write_all(results.runs_of(data), out)
+    path = report.write(data, out, [p.name for p in written])
+    print(f"wrote {out / 'results.json'}, {path} and {len(written)} figure files; "
+          f"sweep wall clock {data['wall_clock_s'] / 60:.1f} min")
+    return 0 if data.get("complete", True) else 1
+
+
+__all__ = ["add_parser", "run_compare", "build_config"]

@@ -1,0 +1,92 @@
+"""The comparison's figures: reward per episode per algorithm (the paper's Figs. 5-7, here the
+mean over seeds with a 95% bootstrap band), all algorithms overlaid, and evaluation success over
+training. Each is written as PNG and SVG."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from uavland.experiments import stats
+from uavland.experiments.runs import REFERENCES, RunResult
+from uavland.plotting import plt  # the package's Agg backend: files, never a window
+
+#: Episodes in the moving average drawn over the per-episode curve (the raw mean is drawn faintly).
+SMOOTHING = 20
+
+
+def _by_algo(runs: list[RunResult]) -> dict[str, list[RunResult]]:
+    out: dict[str, list[RunResult]] = {}
+    for run in sorted(runs, key=lambda r: r.seed):
+        out.setdefault(run.algo, []).append(run)
+    return out
+
+
+def _save(fig, out: Path, name: str) -> list[Path]:
+    paths = [out / f"{name}.png", out / f"{name}.svg"]
+    for path in paths:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def _reward_band(ax, runs: list[RunResult], color, label: str, raw: bool) -> None:
+    returns = np.array([r.episode_returns for r in runs], dtype=np.float64)
+    smooth = np.array([stats.moving_average(r, SMOOTHING) for r in returns])
+    mean, low, high = stats.mean_band(smooth)
+    episodes = np.arange(1, returns.shape[1] + 1)
+    if raw:
+        ax.plot(episodes, returns.mean(axis=0), color=color, alpha=0.25, lw=0.6)
+    ax.plot(episodes, mean, color=color, lw=1.5, label=label)
+    ax.fill_between(episodes, low, high, color=color, alpha=0.25, lw=0)
+
+
+def reward_figure(algo: str, runs: list[RunResult], out: Path, color="tab:blue") -> list[Path]:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    label = f"{algo}: mean of {len(runs)} seeds ({SMOOTHING}-episode average)"
+    _reward_band(ax, runs, color, label, raw=True)
+    title = f"{algo}: reward per episode (cf. paper Figs. 5-7)"
+    ax.set(xlabel="episode", ylabel="reward per episode", title=title)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, out, f"reward_{algo}")
+
+
+def write_all(runs: list[RunResult], out: str | Path) -> list[Path]:
+    """Every figure of the comparison into ``out``; returns the files written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    groups = _by_algo(runs)
+    colors = {algo: f"C{i}" for i, algo in enumerate(groups)}
+    learners = [a for a in groups if a not in REFERENCES]
+    written: list[Path] = []
+    for algo in learners:
+        written += reward_figure(algo, groups[algo], out, colors[algo])
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for algo, group in groups.items():
+        _reward_band(ax, group, colors[algo], algo, raw=False)
+    ax.set(xlabel="episode", ylabel=f"reward per episode ({SMOOTHING}-episode average)",
+           title="All algorithms: mean over seeds, 95% bootstrap band")  # fmt: skip
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    written += _save(fig, out, "reward_all")
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for algo, group in groups.items():
+        episodes = np.array([e["episode"] for e in group[0].evaluations])
+        success = np.array([[e["success_rate"] for e in r.evaluations] for r in group])
+        red = np.array([[e["red_zone_rate"] for e in r.evaluations] for r in group])
+        mean, low, high = stats.mean_band(success)
+        ax.plot(episodes, mean, color=colors[algo], lw=1.5, label=f"{algo} success")
+        ax.fill_between(episodes, low, high, color=colors[algo], alpha=0.2, lw=0)
+        ax.plot(episodes, red.mean(axis=0), color=colors[algo], lw=1, ls="--", label=f"{algo} red zone")
+    ax.axhline(stats.SOLVE_SUCCESS_RATE, color="gray", lw=0.8, ls=":")
+    ax.axhline(stats.SOLVE_RED_ZONE_RATE, color="gray", lw=0.8, ls=":")
+    ax.set(xlabel="training episode", ylabel="rate over evaluation episodes", ylim=(-0.02, 1.02),
+           title="Evaluation: success (solid, 95% band) and red zone (dashed); dotted: the solve thresholds")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    written += _save(fig, out, "eval_success")
+    return written

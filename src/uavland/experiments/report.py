@@ -1,0 +1,158 @@
+"""REPORT.md: our measured results beside the paper's claims (section 4, Figs. 5-7), and where we
+agree and differ. Every number in it comes from results.json; the prose around the numbers is
+chosen by comparing them (no result is written by hand)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from uavland.experiments import stats
+from uavland.experiments.runs import REFERENCES
+
+#: What the paper says of each algorithm (section 4): (claim, episodes it converged after or None).
+#: ``sac-v`` is the SAC the paper trained (eqs. 12-14: V network, fixed alpha); ``sac`` (learned
+#: temperature) and ``sac-anneal`` (a scheduled alpha) are the fix it suggests for SAC's instability.
+PAPER_CLAIMS: dict[str, tuple[str, int | None]] = {
+    "ddpg": ("did not converge", None),
+    "td3": ("converged after ~1200 episodes; steadier than SAC", 1200),
+    "sac-v": ("converged after ~300 episodes; less stable afterwards", 300),
+    "sac": ("(suggested fix) steadier SAC after convergence", None),
+    "sac-anneal": ("(suggested fix: anneal alpha) steadier SAC after convergence", None),
+    "pd": ("(not in the paper: scripted PD controller)", None),
+    "zero": ("(not in the paper: zero action)", None),
+}
+
+SIMULATOR_DIFFERENCES = """\
+Our simulator is not the paper's Gazebo, and this changes what the numbers mean:
+
+- **Physics and flight controller.** The paper flew PX4 SITL (the real autopilot code) on
+  Gazebo 11. We fly uavland's embedded simulator: the iris rigid body with its rotor and motor
+  facts and a PX4-style cascade (velocity -> acceleration -> attitude -> rate -> mixer) written
+  in JAX, without PX4's state estimator (EKF2), sensor noise or message latency. The agent sees
+  the true state, with no delay, so the task is somewhat easier and less noisy than theirs.
+- **Time.** Their Gazebo ran in real time at 10 Hz and ROS carried every step, so an episode cost
+  seconds of wall clock and a step's timing varied. Ours runs many vehicles in one compiled loop,
+  far faster than real time, with exactly equal steps. This is why a multi-seed comparison is
+  possible here at all; the learning per episode is not faster for it.
+- **Resets.** They flew the drone back to 3 m after each landing; we place it at a new start
+  exactly (the same start distribution for every algorithm), so no episode is spoilt by a bad
+  return flight.
+- **Hyperparameters and start distribution.** The paper gives none; ours are documented in the
+  agents' config (Stable-Baselines3 / CleanRL defaults unless measured otherwise) and the task's
+  defaults. Their convergence points depend on theirs.
+- **What "converged" means.** The paper judged convergence by eye from one training curve per
+  algorithm. We use SPEC section 5's episodes to solve: the first periodic deterministic
+  evaluation (same starts for everyone) reaching the success and red-zone thresholds, over
+  several seeds with bootstrap intervals. A curve can look converged and still fail that bar,
+  or the other way round.
+"""
+
+
+def _ci(entry: dict[str, Any], digits: int = 2, pct: bool = False) -> str:
+    if entry["mean"] is None:
+        return "never" if entry.get("n_total") else "-"
+    f = (lambda x: f"{100 * x:.0f}%") if pct else (lambda x: f"{x:.{digits}f}")  # noqa: E731
+    text = f"{f(entry['mean'])} [{f(entry['ci_low'])}, {f(entry['ci_high'])}]"
+    return text if entry["n"] == entry["n_total"] else f"{text} (over {entry['n']} of {entry['n_total']})"
+
+
+def _verdict(algo: str, s: dict[str, Any], summary: dict[str, Any]) -> str:
+    solved, seeds = s["solved_seeds"], s["seeds"]
+    solve = s["episodes_to_solve"]
+    claim, paper_episodes = PAPER_CLAIMS.get(algo, ("", None))
+    if algo == "ddpg":
+        if solved == 0:
+            return f"**Agree.** DDPG solved the task in none of {seeds} seeds, as the paper found."
+        return (f"**Differ.** DDPG solved the task in {solved} of {seeds} seeds "
+                f"(after {_ci(solve, 0)} episodes); "
+                "the paper's DDPG did not converge. Our noise-free, delay-free simulator and tuned critic "
+                "learning rate are the likely reasons.")  # fmt: skip
+    if paper_episodes is not None:
+        if solved == 0:
+            return (f"**Differ.** {algo} solved the task in none of {seeds} seeds within the run; "
+                    f"the paper reports convergence after ~{paper_episodes} episodes.")  # fmt: skip
+        mean = solve["mean"]
+        when = "sooner than" if solve["ci_high"] < paper_episodes else (
+            "later than" if solve["ci_low"] > paper_episodes else "in line with")
+        text = (f"{algo} solved the task in {solved} of {seeds} seeds, after {mean:.0f} episodes on average "
+                f"(95% CI {solve['ci_low']:.0f}-{solve['ci_high']:.0f}), "
+                f"{when} the paper's ~{paper_episodes}.")
+        return ("**Agree.** " if when == "in line with" else "**Differ in timing.** ") + text
+    if algo in ("sac", "sac-anneal") and "sac-v" in summary:
+        mine, base = s["stability"], summary["sac-v"]["stability"]
+        if mine["mean"] is None or base["mean"] is None:
+            return f"{algo}: stability not measured."
+        steadier = mine["ci_high"] < base["ci_low"]
+        rougher = mine["ci_low"] > base["ci_high"]
+        word = ("steadier than" if steadier else "less steady than" if rougher
+                else "not distinguishable in steadiness from")  # fmt: skip
+        verdict = "**Agree.**" if steadier else "**Not confirmed.**"
+        return (f"{verdict} {algo} ({claim}) is {word} the paper's SAC (sac-v): spread of evaluation return "
+                f"over the last quarter {_ci(mine)} vs {_ci(base)}; solved in {solved} of {seeds} seeds.")
+    return ""
+
+
+def stability_sentence(summary: dict[str, Any]) -> str:
+    if "sac-v" not in summary or "td3" not in summary:
+        return ""
+    a, b = summary["sac-v"]["stability"], summary["td3"]["stability"]
+    if a["mean"] is None or b["mean"] is None:
+        return ""
+    if a["ci_low"] > b["ci_high"]:
+        return (f"**Agree.** The paper's SAC (sac-v) is less stable late in training than TD3: spread "
+                f"{_ci(a)} vs {_ci(b)}.")
+    if a["ci_high"] < b["ci_low"]:
+        return (f"**Differ.** The paper's SAC (sac-v) is steadier late in training than TD3 here: spread "
+                f"{_ci(a)} vs {_ci(b)}; the paper found SAC less stable.")
+    return (f"**Not confirmed.** Late-training spread of sac-v ({_ci(a)}) and TD3 ({_ci(b)}) overlap; "
+            "the paper found SAC less stable.")
+
+
+def render(data: dict[str, Any], figures: list[str]) -> str:
+    config, summary = data["config"], data["summary"]
+    sched = config["schedule"]
+    algos = [a for a in config["algos"] if a in summary]
+    lines = [
+        "# The paper's comparison (Figs. 5-7), reproduced",
+        "",
+        "Generated by `uavland compare` from `results.json`; every number below is from that run.",
+        "",
+        f"- algorithms: {', '.join(algos)}; seeds: {', '.join(map(str, config['seeds']))}",
+        f"- {sched['episodes']} training episodes per run; evaluation every {sched['eval_every']} episodes, "
+        f"{sched['eval_episodes']} deterministic episodes from fixed starts (seed {sched['eval_seed']})",
+        f"- options: {config['options'] or 'defaults'}",
+        f"- wall clock of the whole sweep: {data['wall_clock_s'] / 60:.1f} min"
+        + ("" if data.get("complete", True) else " (INCOMPLETE: some runs failed)"),
+        f"- failed attempts (retried): {len(data['failures'])}",
+        "",
+        "Episodes to solve: training episodes before the first evaluation with >= "
+        f"{stats.SOLVE_SUCCESS_RATE:.0%} success and >= {stats.SOLVE_RED_ZONE_RATE:.0%} red zone "
+        "(SPEC section 5). Stability: standard deviation of the evaluation mean return over the last "
+        "quarter of the evaluations (lower is steadier). Values: mean over seeds [95% bootstrap CI].",
+        "",
+        "| algorithm | paper | solved seeds | episodes to solve | final success | final red zone "
+        "| final eval return | stability | wall clock per call (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for algo in algos:
+        s = summary[algo]
+        lines.append(
+            f"| {algo} | {PAPER_CLAIMS.get(algo, ('', None))[0]} | {s['solved_seeds']}/{s['seeds']} "
+            f"| {_ci(s['episodes_to_solve'], 0)} | {_ci(s['final_success_rate'], pct=True)} "
+            f"| {_ci(s['final_red_zone_rate'], pct=True)} | {_ci(s['final_mean_return'], 1)} "
+            f"| {_ci(s['stability'], 1)} | {_ci(s['wall_clock_s'], 0)} |"
+        )
+    lines += ["", "## Where we agree and differ", ""]
+    verdicts = [_verdict(a, summary[a], summary) for a in algos if a not in REFERENCES]
+    verdicts.append(stability_sentence(summary))
+    lines += [f"- {v}" for v in verdicts if v]
+    lines += ["", SIMULATOR_DIFFERENCES, "## Figures", ""]
+    lines += [f"![{Path(f).stem}]({f})" for f in figures if f.endswith(".png")]
+    return "\n".join(lines) + "\n"
+
+
+def write(data: dict[str, Any], out: str | Path, figures: list[str]) -> Path:
+    path = Path(out) / "REPORT.md"
+    path.write_text(render(data, figures))
+    return path

@@ -1,0 +1,194 @@
+"""One place where the comparison calls the agents: ``train_seeds`` (and ``train_one``).
+
+A run is one (algorithm, seed) trained for a fixed number of episodes with evaluations on a fixed
+schedule. ``train_seeds`` trains several seeds of one algorithm in one call (the agents' fast path
+vmaps them in one compiled loop) and returns one ``RunResult`` per seed. Everything above this
+module (scheduler, statistics, figures, report) sees only ``RunResult``.
+
+Evaluation uses ``uavland.evaluation.rollout``/``summarize`` (SPEC section 5) on one fixed set of
+start positions shared by every algorithm and seed, so every run is judged on the same flights.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import time
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import numpy as np
+
+from uavland import baselines, evaluation
+from uavland.envs import functional
+
+
+@dataclasses.dataclass(frozen=True)
+class Schedule:
+    """How long each run trains and when it is evaluated."""
+
+    #: Training episodes per run (the paper trained for more than 1000).
+    episodes: int = 1200
+    #: Evaluate after every this many training episodes: the resolution of episodes to solve
+    #: (20 of 1200 is under 2%; each evaluation costs eval_episodes episodes, not trained on).
+    eval_every: int = 20
+    #: Deterministic evaluation episodes each time (SPEC section 5: >= 100 for episodes to solve).
+    eval_episodes: int = 100
+    #: Key of the evaluation starts: every evaluation, seed and algorithm flies the same ones.
+    eval_seed: int = 0
+
+    def __post_init__(self):
+        for name in ("episodes", "eval_every", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.episodes % self.eval_every:
+            raise ValueError(f"episodes={self.episodes} must be a multiple of eval_every={self.eval_every}")
+
+    def eval_points(self) -> list[int]:
+        """Training episodes done at each evaluation: eval_every, 2*eval_every, ..., episodes."""
+        return list(range(self.eval_every, self.episodes + 1, self.eval_every))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One (algorithm, seed) run. ``options`` are the algorithm's hyperparameter overrides."""
+
+    algo: str
+    seed: int
+    schedule: Schedule = Schedule()
+    options: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.algo}/seed{self.seed}"
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What one run produced (raw curves only; the measures are derived in ``results``)."""
+
+    algo: str
+    seed: int
+    #: Undiscounted return of each training episode, in order.
+    episode_returns: list[float]
+    #: One ``evaluation.summarize`` dict per evaluation, plus ``episode`` (training episodes done).
+    evaluations: list[dict[str, float]]
+    #: Seconds of the call that trained this run (shared by the seeds trained in the same call).
+    wall_clock_s: float
+    #: How many seeds shared that call (the vmapped fast path trains several at once).
+    seeds_in_call: int = 1
+    #: Where it ran ("host:pid"), to tell workers apart on a cluster.
+    worker: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunResult:
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def evaluation_starts(params: functional.EnvParams, schedule: Schedule):
+    return evaluation.default_starts(params, jax.random.PRNGKey(schedule.eval_seed), schedule.eval_episodes)
+
+
+def _worker() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+# --- reference policies: fixed controllers flown under the same schedule (no learning) -------------
+
+
+def _train_reference(policy: Callable, seeds, schedule: Schedule, options: dict) -> list[RunResult]:
+    if options:
+        raise KeyError(f"reference policies take no options, got {sorted(options)}")
+    params = functional.EnvParams()
+    starts = evaluation_starts(params, schedule)
+    fly = jax.jit(lambda s: evaluation.rollout(policy, params, s))
+    results = []
+    for seed in seeds:
+        began = time.perf_counter()
+        # Training episodes flown in batches of the evaluation's size: one compilation, not two.
+        chunks = -(-schedule.episodes // schedule.eval_episodes)
+        n = chunks * schedule.eval_episodes
+        train_starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), n)
+        batches = train_starts.reshape(chunks, schedule.eval_episodes, 3)
+        returns = np.concatenate([np.asarray(fly(b).episode_return) for b in batches])[: schedule.episodes]
+        # A fixed policy scores the same at every evaluation: fly the evaluation once.
+        once = {"episode": 0, **evaluation.summarize(fly(starts))}
+        evals = [{**once, "episode": e} for e in schedule.eval_points()]
+        results.append(
+            RunResult("", seed, returns.tolist(), evals, time.perf_counter() - began, 1, _worker())
+        )
+    return results
+
+
+def _pd(seeds, schedule, options):
+    pd = baselines.PDLandingController(max_horizontal_speed=functional.EnvParams().task.max_horizontal_speed)
+    return _train_reference(pd, seeds, schedule, options)
+
+
+def _zero(seeds, schedule, options):
+    return _train_reference(baselines.zero_action, seeds, schedule, options)
+
+
+#: Algorithm name -> trainer ``(seeds, schedule, options) -> list[RunResult]``. Learning agents first.
+ALGORITHMS: dict[str, Callable[..., list[RunResult]]] = {
+    "pd": _pd,
+    "zero": _zero,
+}
+#: Reference policies: drawn as flat lines for comparison, not learners.
+REFERENCES = ("pd", "zero")
+
+
+def resolve(algo: str) -> Callable[..., list[RunResult]]:
+    """The trainer of ``algo``: a name in ``ALGORITHMS`` or ``"package.module:function"`` (a user's
+    own trainer with the same signature, importable on every worker)."""
+    if algo in ALGORITHMS:
+        return ALGORITHMS[algo]
+    if ":" in algo:
+        import importlib
+
+        module, _, name = algo.partition(":")
+        try:
+            return getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError) as err:
+            raise KeyError(f"cannot load trainer {algo!r}: {err}") from err
+    raise KeyError(f"unknown algorithm {algo!r}; valid: {sorted(ALGORITHMS)} or 'package.module:function'")
+
+
+def train_seeds(
+    algo: str, seeds, schedule: Schedule = Schedule(), options: dict | None = None
+) -> list[RunResult]:
+    """Train ``algo`` once per seed under ``schedule``; one ``RunResult`` per seed, in order."""
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("train_seeds needs at least one seed")
+    results = resolve(algo)(seeds, schedule, dict(options or {}))
+    if [r.seed for r in results] != seeds:
+        raise RuntimeError(f"trainer {algo!r} returned seeds {[r.seed for r in results]}, asked for {seeds}")
+    for r in results:
+        r.algo = algo
+        if len(r.episode_returns) != schedule.episodes:
+            raise RuntimeError(
+                f"trainer {algo!r} seed {r.seed}: {len(r.episode_returns)} episode returns, "
+                f"expected {schedule.episodes}"
+            )
+        _check_curve(algo, r, schedule)
+    return results
+
+
+def _check_curve(algo: str, result: RunResult, schedule: Schedule) -> None:
+    got = [e.get("episode") for e in result.evaluations]
+    if got != schedule.eval_points():
+        raise RuntimeError(
+            f"trainer {algo!r} seed {result.seed}: evaluated at episodes {got}, "
+            f"the schedule says {schedule.eval_points()}"
+        )
+
+
+def train_one(spec: RunSpec) -> RunResult:
+    return train_seeds(spec.algo, [spec.seed], spec.schedule, spec.options)[0]

@@ -1,0 +1,339 @@
+"""Run a sweep (algorithms x seeds) on local processes or on a Ray cluster, resumably.
+
+The unit of work is a *call*: several seeds of one algorithm trained together by
+``runs.train_seeds`` (one compiled, vmapped loop on the agents' fast path). Calls go to a pool of
+worker processes (``workers``, default: one per core) or, with ``ray_address``, to Ray tasks. A
+call that fails is reported (``failures`` in results.json) and submitted again, up to
+``retries`` times; only then is the sweep declared failed, with the runs that did finish kept.
+
+Every finished run is written at once to ``DIR/runs/<algo>/seed<k>.json``; ``resume`` reads the
+sweep's ``DIR/sweep.json`` and trains only the runs that have no file yet.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import multiprocessing
+import os
+import re
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from uavland.experiments import results
+from uavland.experiments.runs import RunResult, Schedule, train_seeds
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    algos: tuple[str, ...]
+    seeds: tuple[int, ...]
+    schedule: Schedule = Schedule()
+    #: Per-algorithm hyperparameter overrides (``{"sac": {"agent.alpha": 0.1}}``).
+    options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    #: Seeds of one algorithm trained in one call (vmapped); 0 means all of them.
+    seeds_per_call: int = 0
+    #: Times a failed call is submitted again before the sweep gives up on it.
+    retries: int = 2
+
+    def __post_init__(self):
+        if not self.algos:
+            raise ValueError("a sweep needs at least one algorithm")
+        if len(set(self.algos)) != len(self.algos):
+            raise ValueError(f"algorithms listed twice: {list(self.algos)}")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds must be distinct and at least one, got {list(self.seeds)}")
+        unknown = sorted(set(self.options) - set(self.algos))
+        if unknown:
+            raise KeyError(f"options given for {unknown}, which are not in the sweep {list(self.algos)}")
+        if self.seeds_per_call < 0 or self.retries < 0:
+            raise ValueError(
+                f"seeds_per_call and retries must be >= 0, got {self.seeds_per_call} and {self.retries}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SweepConfig:
+        return cls(
+            algos=tuple(d["algos"]), seeds=tuple(d["seeds"]), schedule=Schedule(**d["schedule"]),
+            options=d.get("options", {}), seeds_per_call=d.get("seeds_per_call", 0),
+            retries=d.get("retries", 2),
+        )  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class Call:
+    algo: str
+    seeds: tuple[int, ...]
+
+    @property
+    def label(self) -> str:
+        return f"{self.algo}[seeds {','.join(map(str, self.seeds))}]"
+
+
+def safe_name(algo: str) -> str:
+    """A directory name for an algorithm (custom trainers are named ``module:function``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", algo)
+
+
+def run_path(out: Path, algo: str, seed: int) -> Path:
+    return out / "runs" / safe_name(algo) / f"seed{seed}.json"
+
+
+def plan(config: SweepConfig, done: set[tuple[str, int]]) -> list[Call]:
+    """The calls still to make, longest (most seeds) first so the pool ends together."""
+    calls = []
+    for algo in config.algos:
+        todo = [s for s in config.seeds if (algo, s) not in done]
+        size = config.seeds_per_call or len(todo) or 1
+        calls += [Call(algo, tuple(todo[i : i + size])) for i in range(0, len(todo), size)]
+    return sorted(calls, key=lambda c: -len(c.seeds))
+
+
+def execute(call: Call, schedule: Schedule, options: dict[str, Any]) -> list[dict[str, Any]]:
+    """What a worker runs (a process of the pool or a Ray task): plain dicts in and out."""
+    return [r.to_dict() for r in train_seeds(call.algo, call.seeds, schedule, options)]
+
+
+class Progress:
+    """One status line: runs done of all, what is running, elapsed and an estimate of time left
+    (seconds per finished run so far, times the runs left, over the workers)."""
+
+    def __init__(self, total: int, done: int, workers: int, stream=None):
+        stream = stream or sys.stderr
+        self.total, self.done, self.workers, self.stream = total, done, workers, stream
+        self.start = time.perf_counter()
+        self.finished_here = 0
+        self.running: set[str] = set()
+        self.tty = getattr(stream, "isatty", lambda: False)()
+
+    def eta(self) -> float | None:
+        if not self.finished_here:
+            return None
+        elapsed = time.perf_counter() - self.start
+        return elapsed / self.finished_here * (self.total - self.done)
+
+    def line(self) -> str:
+        eta = self.eta()
+        left = "?" if eta is None else _clock(eta)
+        running = ", ".join(sorted(self.running)) or "-"
+        elapsed = _clock(time.perf_counter() - self.start)
+        return f"[{self.done}/{self.total} runs done] elapsed {elapsed}, left ~{left}; running: {running}"
+
+    def show(self, event: str = "") -> None:
+        if event:
+            print(("\r\033[K" if self.tty else "") + event, file=self.stream)
+        print(("\r\033[K" if self.tty else "") + self.line(), end="" if self.tty else "\n", file=self.stream)
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=self.stream)
+
+
+def _clock(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m}m{s:02d}s"
+
+
+class InlineExecutor:
+    """Runs each call in this process when it is submitted (``workers=1``): no process start-up
+    and compilation cost paid again, and a debugger sees the trainer."""
+
+    workers = 1
+
+    def submit(self, call, schedule, options):
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(execute(call, schedule, options))
+        except Exception as err:  # noqa: BLE001 - handed to the sweep like a worker's failure
+            future.set_exception(err)
+        return future
+
+    def wait(self, futures):
+        return futures
+
+    @staticmethod
+    def result(future):
+        return future.result()
+
+    def restart_if_broken(self):
+        pass
+
+    def close(self):
+        pass
+
+
+class LocalExecutor:
+    """A pool of spawned worker processes (JAX does not survive fork), one per core by default."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, call, schedule, options):
+        return self.pool.submit(execute, call, schedule, options)
+
+    def wait(self, futures):
+        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        return done
+
+    @staticmethod
+    def result(future):
+        return future.result()
+
+    def restart_if_broken(self):
+        if getattr(self.pool, "_broken", False):  # a worker died: the pool takes no more work
+            self.pool.shutdown(cancel_futures=True)
+            self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def close(self):
+        self.pool.shutdown(cancel_futures=True)
+
+
+class RayExecutor:
+    """Calls as Ray tasks (one CPU each) on an existing cluster. Ray's own retries are off
+    (``max_retries=0``) so that every failure, crash or exception, comes back here to be reported
+    and resubmitted."""
+
+    def __init__(self, address: str):
+        try:
+            import ray
+        except ImportError as err:
+            raise ImportError("--ray-address needs Ray: pip install 'uavland[ray]'") from err
+        self.ray = ray
+        if not ray.is_initialized():
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        self.remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+    def submit(self, call, schedule, options):
+        return self.remote.remote(call, schedule, options)
+
+    def wait(self, futures):
+        ready, _ = self.ray.wait(list(futures), num_returns=1)
+        return ready
+
+    def result(self, ref):
+        return self.ray.get(ref)
+
+    def restart_if_broken(self):
+        pass
+
+    def close(self):
+        pass  # the cluster is the user's: leave it running; our driver disconnects at exit
+
+
+def sweep(
+    config: SweepConfig,
+    out: str | Path,
+    workers: int | None = None,
+    ray_address: str | None = None,
+    resume: bool = False,
+    on_finished: Callable[[dict[str, Any]], None] | None = None,
+    stream=None,
+) -> dict[str, Any]:
+    """Train every (algorithm, seed) of ``config`` not yet in ``out`` and write ``out/results.json``.
+
+    ``workers``: local processes (default one per core; 1 runs in this process). ``ray_address``:
+    run on that Ray cluster instead. ``resume``: continue the sweep already in ``out``."""
+    out = Path(out)
+    if (out / "sweep.json").exists() and not resume:
+        raise ValueError(f"{out} already holds a sweep: continue it with --resume {out}, or pick another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    results.write_json(out / "sweep.json", config.to_dict())
+    done = {(a, s) for a in config.algos for s in config.seeds if run_path(out, a, s).exists()}
+    calls = plan(config, done)
+    total = len(config.algos) * len(config.seeds)
+
+    failures: list[dict[str, Any]] = []
+    if (out / "failures.json").exists():
+        failures = json.loads((out / "failures.json").read_text())
+    began = time.perf_counter()
+    workers = workers or default_workers()
+    if ray_address:
+        executor = RayExecutor(ray_address)
+    else:
+        executor = InlineExecutor() if workers == 1 else LocalExecutor(workers)
+    progress = Progress(total, len(done), executor.workers, stream)
+    attempts = {c: 0 for c in calls}
+    pending: dict[Any, Call] = {}
+
+    def submit(call: Call) -> None:
+        pending[executor.submit(call, config.schedule, config.options.get(call.algo, {}))] = call
+        progress.running.add(call.label)
+
+    try:
+        for call in calls:
+            submit(call)
+        progress.show()
+        while pending:
+            for future in executor.wait(list(pending)):
+                call = pending.pop(future)
+                progress.running.discard(call.label)
+                try:
+                    finished = executor.result(future)
+                except Exception as err:  # noqa: BLE001 - any failure of a run is reported, then retried
+                    attempts[call] += 1
+                    failures.append({
+                        "algo": call.algo, "seeds": list(call.seeds), "attempt": attempts[call],
+                        "error": f"{type(err).__name__}: {err}".strip()[:2000],
+                        "traceback": traceback.format_exc()[-4000:],
+                    })  # fmt: skip
+                    results.write_json(out / "failures.json", failures)
+                    again = attempts[call] <= config.retries
+                    what = "retrying" if again else "giving up"
+                    error = failures[-1]["error"]
+                    progress.show(f"FAILED {call.label} (attempt {attempts[call]}): {error}; {what}")
+                    if again:
+                        executor.restart_if_broken()
+                        submit(call)
+                    continue
+                for run in finished:
+                    path = run_path(out, run["algo"], run["seed"])
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    results.write_json(path, run)
+                    if on_finished:
+                        on_finished(run)
+                progress.done += len(finished)
+                progress.finished_here += len(finished)
+                progress.show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
+    finally:
+        executor.close()
+        progress.close()
+
+    wall = time.perf_counter() - began
+    runs = [RunResult.from_dict(json.loads(run_path(out, a, s).read_text()))
+            for a in config.algos for s in config.seeds if run_path(out, a, s).exists()]  # fmt: skip
+    earlier = out / "results.json"
+    previous = results.load(earlier)["wall_clock_s"] if resume and earlier.exists() else 0.0
+    data = results.build(runs, config.to_dict(), previous + wall, failures)
+    data["complete"] = len(runs) == total
+    results.write_json(out / "results.json", data)
+    if not data["complete"]:
+        missing = sorted({f"{a}/seed{s}" for a in config.algos for s in config.seeds} -
+                         {f"{r.algo}/seed{r.seed}" for r in runs})
+        raise RuntimeError(f"{len(missing)} run(s) failed after {config.retries} retries: {missing}; "
+                           f"see {out / 'failures.json'}; the others are in {out / 'results.json'}")
+    return data
+
+
+def load_config(out: str | Path) -> SweepConfig:
+    path = Path(out) / "sweep.json"
+    if not path.exists():
+        raise FileNotFoundError(f"no sweep to resume in {out} (no sweep.json)")
+    return SweepConfig.from_dict(json.loads(path.read_text()))
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+__all__ = ["SweepConfig", "Call", "sweep", "load_config", "plan", "execute", "Progress"]

@@ -1,0 +1,243 @@
+"""The comparison's machinery: statistics on known inputs, the results files and their schema,
+the scheduler (processes, retries, resume) and the CLI. Trainers here are cheap stand-ins
+(``fake_trainer``: known curves, no learning) so that the tests check the plumbing, plus one
+real run of the PD reference through ``uavland compare``."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavland.cli.main import main
+from uavland.experiments import figures, report, results, stats, sweep
+from uavland.experiments.runs import RunResult, Schedule, train_seeds
+
+SHORT = Schedule(episodes=40, eval_every=10, eval_episodes=100)
+
+
+def fake_trainer(seeds, schedule, options):
+    """Known curves: seed s solves at the evaluation after ``(s + 1) * solve_step`` episodes
+    (``options["never"]`` for none); writes a line per call to ``options["log"]`` if given."""
+    if "log" in options:
+        with open(options["log"], "a") as f:
+            f.write(f"{list(seeds)}\n")
+    if "fail_once" in options and not os.path.exists(options["fail_once"]):
+        Path(options["fail_once"]).write_text("failed once")
+        raise RuntimeError("injected failure")
+    out = []
+    for s in seeds:
+        solve_at = None if options.get("never") else (s + 1) * options.get("solve_step", 10)
+        evals = []
+        for i, e in enumerate(schedule.eval_points()):
+            solved = solve_at is not None and e >= solve_at
+            evals.append({
+                "episode": e, "success_rate": 1.0 if solved else 0.5, "red_zone_rate": 0.9 if solved else 0.1,
+                "mean_return": 100.0 * i + s, "touchdown_speed": float("nan"),
+            })  # fmt: skip
+        returns = [float(s + i) for i in range(schedule.episodes)]
+        out.append(RunResult("", s, returns, evals, 1.0 + s, len(seeds), f"pid:{os.getpid()}"))
+    return out
+
+
+FAKE = f"{__name__}:fake_trainer"
+
+
+# ---- statistics on known inputs --------------------------------------------------------------------
+
+
+def test_episodes_to_solve_is_the_first_evaluation_meeting_both_thresholds():
+    episodes = [10, 20, 30, 40]
+    # 20: success but not red zone; 30: both (exactly at the thresholds); 40: both again.
+    assert stats.episodes_to_solve(episodes, [0.5, 0.99, 0.95, 1.0], [0.1, 0.5, 0.80, 0.9], 100) == 30
+    assert stats.episodes_to_solve(episodes, [0.94, 1.0, 1.0, 1.0], [0.9, 0.79, 0.79, 0.79], 100) is None
+
+
+def test_episodes_to_solve_rejects_too_few_evaluation_episodes_and_bad_curves():
+    with pytest.raises(ValueError, match=">= 100"):
+        stats.episodes_to_solve([10], [1.0], [1.0], 50)
+    with pytest.raises(ValueError, match="lengths differ"):
+        stats.episodes_to_solve([10, 20], [1.0], [1.0], 100)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        stats.episodes_to_solve([20, 10], [0, 0], [0, 0], 100)
+
+
+def test_stability_is_the_spread_of_the_last_quarter():
+    # 8 evaluations: the last quarter is the last 2, std (ddof 1) of [1, 3] is sqrt(2).
+    assert stats.stability([50, -50, 9, 9, 9, 9, 1, 3]) == pytest.approx(math.sqrt(2))
+    # 5 evaluations: a quarter rounds up to 2.
+    assert stats.stability([100, 0, 0, 2, 4]) == pytest.approx(math.sqrt(2))
+    with pytest.raises(ValueError, match=">= 2"):
+        stats.stability([1.0])
+
+
+def test_bootstrap_interval_on_known_inputs():
+    # Two seeds 0 and 1: resampled means are 0, 0.5, 1 with chances 1/4, 1/2, 1/4, so the 95%
+    # percentile interval is exactly [0, 1].
+    ci = stats.bootstrap_ci([0.0, 1.0])
+    assert (ci["mean"], ci["ci_low"], ci["ci_high"], ci["n"]) == (0.5, 0.0, 1.0, 2)
+    same = stats.bootstrap_ci([3.0, 3.0, 3.0])
+    assert (same["ci_low"], same["ci_high"]) == (3.0, 3.0)
+    # Many seeds from a normal: the interval is close to mean +- 1.96 sigma / sqrt(n).
+    x = np.random.default_rng(1).normal(10.0, 2.0, 400)
+    ci = stats.bootstrap_ci(x.tolist())
+    half = 1.96 * x.std() / math.sqrt(x.size)
+    assert ci["ci_low"] == pytest.approx(x.mean() - half, abs=0.05)
+    assert ci["ci_high"] == pytest.approx(x.mean() + half, abs=0.05)
+    assert stats.bootstrap_ci(x.tolist()) == ci  # deterministic
+
+
+def test_bootstrap_leaves_out_missing_values_and_counts_them():
+    ci = stats.bootstrap_ci([None, 100.0, float("nan"), 300.0])
+    assert (ci["mean"], ci["n"], ci["n_total"]) == (200.0, 2, 4)
+    empty = stats.bootstrap_ci([None, None])
+    assert empty["mean"] is None and empty["n"] == 0 and empty["n_total"] == 2
+
+
+def test_moving_average_and_band():
+    np.testing.assert_allclose(stats.moving_average([2, 4, 6, 8], 2), [2, 3, 5, 7])
+    mean, low, high = stats.mean_band([[0, 1], [2, 3]])
+    np.testing.assert_allclose(mean, [1, 2])
+    assert np.all(low <= mean) and np.all(mean <= high)
+
+
+# ---- sweep, files and schema -----------------------------------------------------------------------
+
+
+def _config(algos=(FAKE,), seeds=(0, 1), **options):
+    return sweep.SweepConfig(algos=algos, seeds=seeds, schedule=SHORT,
+                             options={a: dict(options) for a in algos} if options else {})  # fmt: skip
+
+
+def test_sweep_writes_results_with_the_schema_and_right_statistics(tmp_path):
+    data = sweep.sweep(_config(), tmp_path, workers=1)
+    on_disk = results.load(tmp_path / "results.json")
+    assert on_disk["summary"] == data["summary"] and on_disk["complete"]
+    run = on_disk["runs"][FAKE]["1"]
+    assert len(run["episode_returns"]) == SHORT.episodes
+    assert [e["episode"] for e in run["evaluations"]] == [10, 20, 30, 40]
+    assert run["evaluations"][0]["touchdown_speed"] is None  # NaN is written as null
+    # seed 0 solves at 10 episodes, seed 1 at 20: mean 15, interval [10, 20] (see the known-input test).
+    assert run["measures"]["episodes_to_solve"] == 20
+    s = on_disk["summary"][FAKE]
+    assert s["episodes_to_solve"] == {"mean": 15.0, "ci_low": 10.0, "ci_high": 20.0, "n": 2, "n_total": 2}
+    assert s["solved_seeds"] == 2 and s["final_success_rate"]["mean"] == 1.0
+    assert s["final_red_zone_rate"]["mean"] == 0.9
+    assert s["stability"]["mean"] == pytest.approx(np.std([200, 300], ddof=1))
+    assert s["wall_clock_s"]["mean"] == 1.5
+    assert set(s) >= set(results.MEASURES)
+
+
+def test_never_solved_is_null(tmp_path):
+    data = sweep.sweep(_config(never=True), tmp_path, workers=1)
+    assert data["runs"][FAKE]["0"]["measures"]["episodes_to_solve"] is None
+    assert data["summary"][FAKE]["solved_seeds"] == 0
+    assert data["summary"][FAKE]["episodes_to_solve"]["mean"] is None
+
+
+def test_failed_call_is_reported_and_retried(tmp_path):
+    config = _config(fail_once=str(tmp_path / "marker"))
+    data = sweep.sweep(config, tmp_path / "out", workers=1)
+    assert data["complete"] and len(data["runs"][FAKE]) == 2
+    assert len(data["failures"]) == 1 and "injected failure" in data["failures"][0]["error"]
+    assert data["failures"][0]["seeds"] == [0, 1] and data["failures"][0]["attempt"] == 1
+
+
+def test_a_run_that_keeps_failing_is_reported_and_the_rest_kept(tmp_path):
+    config = sweep.SweepConfig(algos=(FAKE, "no.such.module:trainer"), seeds=(0,), schedule=SHORT, retries=1)
+    with pytest.raises(RuntimeError, match="no.such.module:trainer/seed0"):
+        sweep.sweep(config, tmp_path, workers=1)
+    data = results.load(tmp_path / "results.json")
+    assert not data["complete"] and list(data["runs"]) == [FAKE]
+    assert len(data["failures"]) == 2  # the first attempt and its one retry
+
+
+def test_resume_skips_finished_runs(tmp_path):
+    log = tmp_path / "calls.log"
+    config = _config(seeds=(0, 1, 2), log=str(log))
+    config = sweep.SweepConfig(**{**config.__dict__, "seeds_per_call": 1})
+    sweep.sweep(config, tmp_path / "out", workers=1)
+    assert log.read_text().split("\n")[:-1] == ["[0]", "[1]", "[2]"]
+    (tmp_path / "out" / "runs" / sweep.safe_name(FAKE) / "seed1.json").unlink()  # as if interrupted
+    with pytest.raises(ValueError, match="--resume"):
+        sweep.sweep(config, tmp_path / "out", workers=1)
+    data = sweep.sweep(sweep.load_config(tmp_path / "out"), tmp_path / "out", workers=1, resume=True)
+    assert log.read_text().split("\n")[:-1] == ["[0]", "[1]", "[2]", "[1]"]
+    assert data["complete"] and sorted(data["runs"][FAKE]) == ["0", "1", "2"]
+
+
+def test_plan_groups_seeds_into_calls():
+    config = sweep.SweepConfig(algos=("a", "b"), seeds=(0, 1, 2), schedule=SHORT, seeds_per_call=2)
+    calls = sweep.plan(config, done={("a", 0)})
+    assert sorted((c.algo, c.seeds) for c in calls) == [("a", (1, 2)), ("b", (0, 1)), ("b", (2,))]
+    assert [len(c.seeds) for c in calls] == [2, 2, 1]  # longest first
+
+
+def test_two_worker_processes_share_the_sweep(tmp_path):
+    config = sweep.SweepConfig(algos=(FAKE,), seeds=(0, 1, 2, 3), schedule=SHORT, seeds_per_call=1)
+    data = sweep.sweep(config, tmp_path, workers=2)
+    workers = {r["worker"] for r in data["runs"][FAKE].values()}
+    assert len(workers) == 2 and f"pid:{os.getpid()}" not in workers
+
+
+def test_trainer_that_breaks_the_contract_is_caught():
+    def short(seeds, schedule, options):
+        return [RunResult("", s, [0.0], [], 0.0) for s in seeds]
+
+    from uavland.experiments import runs
+
+    runs.ALGORITHMS["short-test"] = short
+    try:
+        with pytest.raises(RuntimeError, match="1 episode returns, expected 40"):
+            train_seeds("short-test", [0], SHORT)
+    finally:
+        del runs.ALGORITHMS["short-test"]
+    with pytest.raises(KeyError, match="unknown algorithm 'dqn'"):
+        train_seeds("dqn", [0], SHORT)
+
+
+def test_figures_and_report_from_results(tmp_path):
+    data = sweep.sweep(_config(algos=(FAKE, "pd")), tmp_path, workers=1)
+    written = figures.write_all(results.runs_of(data), tmp_path)
+    names = {p.name for p in written}
+    assert {f"reward_{FAKE}.png", "reward_all.svg", "eval_success.png"} <= names  # pd is a reference
+    assert "reward_pd.png" not in names
+    assert all(p.stat().st_size > 1000 for p in written)
+    text = report.write(data, tmp_path, sorted(names)).read_text()
+    assert "| pd |" in text and "episodes to solve" in text
+
+
+# ---- the command -----------------------------------------------------------------------------------
+
+
+def test_compare_command_end_to_end_with_a_real_reference(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    argv = ["compare", "--algos", "pd", "--episodes", "20", "--eval-every", "10", "--seeds", "2",
+            "--workers", "1", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    data = json.loads((out / "results.json").read_text())
+    assert data["schema_version"] == results.SCHEMA_VERSION
+    schedule = {"episodes": 20, "eval_every": 10, "eval_episodes": 100, "eval_seed": 0}
+    assert data["config"]["schedule"] == schedule
+    # The PD controller reaches the red square from nearly every default start (SPEC section 1).
+    assert data["summary"]["pd"]["final_red_zone_rate"]["mean"] >= 0.9
+    assert data["summary"]["pd"]["episodes_to_solve"]["mean"] == 10
+    for name in ("REPORT.md", "reward_all.png", "reward_all.svg", "eval_success.svg"):
+        assert (out / name).exists(), name
+    assert "2/2 runs done" in capsys.readouterr().err
+    assert main(["compare", "--resume", str(out), "--workers", "1"]) == 0  # nothing left: rewrites the report
+
+
+def test_compare_command_rejects_bad_input(tmp_path, capsys):
+    assert main(["compare", "--algos", "pd,dqn", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown algorithm 'dqn'" in capsys.readouterr().err
+    assert main(["compare", "--algos", "pd", "--set", "sac:agent.alpha=1", "--out", str(tmp_path / "y")]) == 2
+    assert "not in --algos" in capsys.readouterr().err
+    assert main(["compare", "--algos", "pd", "--episodes", "25", "--eval-every", "10",
+                 "--out", str(tmp_path / "z")]) == 2  # fmt: skip
+    assert "multiple of eval_every" in capsys.readouterr().err
+    assert main(["compare", "--resume", str(tmp_path / "nothing")]) == 2
