@@ -246,7 +246,7 @@ def sweep(
     run on that Ray cluster instead. ``resume``: continue the sweep already in ``out``."""
     out = Path(out)
     if (out / "sweep.json").exists() and not resume:
-        raise ValueError(f"{out} already holds a sweep: continue it with --resume {out}, or pick another --out")
+        raise ValueError(f"{out} already holds a sweep: resume it with --resume {out} or pick another --out")
     out.mkdir(parents=True, exist_ok=True)
     results.write_json(out / "sweep.json", config.to_dict())
     done = {(a, s) for a in config.algos for s in config.seeds if run_path(out, a, s).exists()}
