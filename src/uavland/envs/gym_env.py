@@ -19,6 +19,7 @@ from uavland.backends.base import Backend
 from uavland.envs import functional
 from uavland.struct import from_mapping
 from uavland.task import landing
+from uavland.task import randomization as dr
 
 _reset_to = jax.jit(functional.reset_to)
 _step = jax.jit(functional.step)
@@ -87,6 +88,9 @@ class LandingEnv(gym.Env):
         task: a ``LandingParams`` or dict of its fields; keyword ``task_options`` override it
             (e.g. ``gymnasium.make("uavland/Landing-v0", descent_gain=1.0)``).
         backend_options: keyword arguments for a named backend.
+        randomization: per-episode domain randomisation on the embedded simulator
+            (``uavland.task.randomization``: a ``Randomization``, a dict of its fields or a preset
+            name such as ``"robust"``); default off.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -97,12 +101,21 @@ class LandingEnv(gym.Env):
         render_mode: str | None = None,
         task: landing.LandingParams | dict | None = None,
         backend_options: dict | None = None,
+        randomization: dr.Randomization | dict | str | None = None,
         **task_options: Any,
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.params = functional.EnvParams(task=task_params(task, task_options))
+        self.params = functional.EnvParams(
+            task=task_params(task, task_options), randomization=dr.from_options(randomization)
+        )
+        if self.params.randomization.enabled and backend != "embedded":
+            raise ValueError(
+                f"randomization is applied by the embedded simulator, not backend {backend!r}; "
+                "evaluate other backends under randomised conditions with "
+                "uavland.backends.mujoco.transfer.evaluate_on_backend"
+            )
         self.observation_space = observation_space()
         self.action_space = action_space()
         self.backend = _make_backend(backend, backend_options or {})
@@ -127,7 +140,10 @@ class LandingEnv(gym.Env):
             start = _sample_start(self.task, key)
         else:
             start = check_start(start)
-        if self.backend is None:
+        if self.backend is None and self.params.randomization.enabled:
+            self._key, key = jax.random.split(self._key)
+            self._state, obs = _reset_to(self.params, jnp.asarray(start), key)
+        elif self.backend is None:
             self._state, obs = _reset_to(self.params, jnp.asarray(start))
         else:
             self.backend.reset(np.asarray(start))

@@ -1,0 +1,159 @@
+"""The MuJoCo backend flies the same iris as the embedded simulator (issue 6)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from uavland.backends import embedded  # noqa: E402
+from uavland.backends.mujoco import MujocoBackend, MujocoFleet  # noqa: E402
+from uavland.task.landing import LandingParams  # noqa: E402
+from uavland.vehicle.iris import GRAVITY, IrisParams  # noqa: E402
+
+pytestmark = pytest.mark.mujoco
+
+PARAMS = embedded.SimParams()
+STEP = jax.jit(embedded.control_step)
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    return MujocoFleet(1)
+
+
+def fly(fleet, velocity_sp, seconds, start=(0.0, 0.0, 10.0), armed=True, motors_running=True):
+    fleet.reset(np.array([start]), motors_running=motors_running)
+    positions, velocities = [], []
+    for _ in range(round(seconds / PARAMS.control_dt)):
+        fleet.step(np.array([velocity_sp], dtype=float), armed=armed)
+        p, v = fleet.read()
+        positions.append(p[0])
+        velocities.append(v[0])
+    return np.array(positions), np.array(velocities)
+
+
+def test_model_has_the_iris_mass_and_inertia_and_the_platform(fleet):
+    iris, task = IrisParams(), LandingParams()
+    body = fleet.body_ids[0]
+    assert fleet.model.body_mass[body] == pytest.approx(iris.mass, rel=1e-9)
+    np.testing.assert_allclose(fleet.model.body_inertia[body], iris.inertia, rtol=1e-9)
+    np.testing.assert_allclose(fleet.model.body_ipos[body], 0.0)  # centre of mass at the body origin
+    np.testing.assert_allclose(fleet.model.opt.gravity, [0, 0, -iris.gravity])
+    assert fleet.model.opt.timestep == PARAMS.physics_dt
+    platform = fleet.model.geom("platform")
+    top = fleet.model.body("platform").pos[2] + platform.size[2]
+    assert top == pytest.approx(task.platform_center[2])
+    np.testing.assert_allclose(platform.size[:2], task.platform_half_size)
+    np.testing.assert_allclose(fleet.model.geom("red_square").size[:2], task.red_half_size)
+    assert platform.contype[0] == 0 and platform.conaffinity[0] == 0  # no collision by default
+
+
+def test_hover_motors_settle_where_thrust_equals_weight(fleet):
+    positions, velocities = fly(fleet, [0.0, 0.0, 0.0], 5.0)
+    thrust = IrisParams().motor_constant * np.sum(fleet.rotor_speeds[0] ** 2)
+    assert thrust == pytest.approx(IrisParams().weight, rel=2e-3)
+    assert np.abs(positions[-1] - [0, 0, 10]).max() < 0.01
+    assert np.abs(velocities[-1]).max() < 1e-3
+
+
+def test_free_fall_with_motors_off_matches_gravity(fleet):
+    positions, velocities = fly(
+        fleet, [0.0, 0.0, 0.0], 2.0, start=(0, 0, 50.0), armed=False, motors_running=False
+    )
+    t = PARAMS.control_dt * np.arange(1, len(positions) + 1)
+    np.testing.assert_allclose(velocities[:, 2], -GRAVITY * t, rtol=1e-4)
+    np.testing.assert_allclose(positions[:, 2], 50.0 - 0.5 * GRAVITY * t**2, atol=0.05)
+    assert np.all(fleet.rotor_speeds == 0)
+
+
+def test_horizontal_velocity_step_is_tracked(fleet):
+    """The same check as the embedded simulator's (tests/test_physics.py)."""
+    target = np.array([1.5, 1.5])
+    positions, velocities = fly(fleet, [*target, 0.0], 6.0)
+    t = PARAMS.control_dt * np.arange(1, len(positions) + 1)
+    error = np.linalg.norm(velocities[:, :2] - target, axis=1) / np.linalg.norm(target)
+    outside = np.nonzero(error > 0.05)[0]
+    assert (t[outside[-1]] if outside.size else 0.0) < 3.0
+    assert (velocities[:, :2] @ target / np.linalg.norm(target)).max() < 1.1 * np.linalg.norm(target)
+    assert abs(positions[-1, 2] - 10.0) < 0.1
+    w, x, y, z = fleet.attitudes()[0]
+    assert abs(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))) < np.radians(0.5)  # yaw held
+
+
+#: docs/mujoco.md, "Cross-check": measured 6e-6 m and 1e-5 m/s over 6 s of random commands.
+CROSS_CHECK_POSITION = 1e-4  # m
+CROSS_CHECK_VELOCITY = 1e-4  # m/s
+
+
+def test_same_commands_give_the_same_trajectory_as_the_embedded_simulator(fleet):
+    rng = np.random.default_rng(0)
+    start = np.array([0.5, -1.0, 4.0])
+    commands = np.column_stack([rng.uniform(-3, 3, (60, 2)), rng.uniform(-1.5, 1.0, 60)])
+    state = embedded.hover_at(PARAMS, jnp.asarray(start, jnp.float32))
+    fleet.reset(start[None])
+    worst_p = worst_v = 0.0
+    for command in commands:
+        state = STEP(PARAMS, state, jnp.asarray(command, jnp.float32))
+        fleet.step(command[None])
+        p, v = fleet.read()
+        worst_p = max(worst_p, np.abs(np.asarray(state.position) - p[0]).max())
+        worst_v = max(worst_v, np.abs(np.asarray(state.velocity) - v[0]).max())
+    assert worst_p < CROSS_CHECK_POSITION
+    assert worst_v < CROSS_CHECK_VELOCITY
+    assert np.abs(np.asarray(state.position) - start).max() > 1.0  # it really flew somewhere
+
+
+def test_vehicles_of_a_fleet_fly_independently():
+    fleet = MujocoFleet(2)
+    fleet.reset(np.array([[0.0, 0.0, 3.0], [0.1, 0.0, 3.0]]))  # 10 cm apart: would collide
+    for _ in range(10):
+        fleet.step(np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]))
+    p, v = fleet.read()
+    assert v[0, 0] > 0.5 and v[1, 0] < -0.5
+    assert np.abs(p[:, 2] - 3.0).max() < 0.1
+
+
+def test_platform_collision_makes_touchdown_a_contact():
+    task = LandingParams()
+    top = task.platform_center[2]
+    resting = {}
+    for collision in (False, True):
+        backend = MujocoBackend(platform_collision=collision)
+        backend.reset([0.0, 0.0, top + 0.5], motors_running=False)
+        for _ in range(15):
+            backend.step([0.0, 0.0, 0.0], armed=False)
+        position, velocity = backend.read()
+        resting[collision] = (position[2], backend.peak_platform_force)
+        assert np.abs(velocity).max() < 0.05
+    # Without collision it falls through the platform to the ground, feet on the ground.
+    assert resting[False][0] == pytest.approx(task.gear_height, abs=0.01)
+    assert resting[False][1] == 0.0
+    # With collision the feet stop on the top surface: pz at the gear height, the task's touchdown.
+    assert resting[True][0] - top == pytest.approx(task.gear_height, abs=0.01)
+    assert resting[True][1] > IrisParams().weight  # a ~3 m/s impact exceeds the weight
+
+
+def test_landing_env_on_mujoco_lands_the_pd_baseline():
+    import gymnasium as gym
+
+    import uavland  # noqa: F401
+    from uavland.baselines import PDLandingController
+
+    env = gym.make("uavland/Landing-v0", backend="mujoco")
+    obs, _ = env.reset(seed=0, options={"start": [1.5, -1.0, 3.0]})
+    pd = PDLandingController()
+    for _ in range(40):
+        obs, reward, terminated, truncated, info = env.step(pd(obs))
+        if terminated or truncated:
+            break
+    assert terminated and info["red_zone"]
+    env.close()
+
+
+def test_bad_setpoints_are_rejected(fleet):
+    with pytest.raises(ValueError, match=r"shape \(1, 3\)"):
+        fleet.step(np.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        fleet.step(np.array([[np.nan, 0, 0]]))
