@@ -35,6 +35,17 @@ def ros_master():
     master.stop()
 
 
+def child_jax_env(master: RosMaster) -> dict[str, str]:
+    """JAX on the CPU, with a compilation cache shared by this session's child processes: the
+    first sim-node compiles the step, the later ones load it (seconds saved per start)."""
+    return {
+        "JAX_PLATFORMS": "cpu",
+        "JAX_COMPILATION_CACHE_DIR": os.path.join(master.home, "jax-cache"),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+    }
+
+
 class SimNodeProcess:
     """``uavland ros sim-node`` in a child process, started and stopped by the test."""
 
@@ -45,7 +56,7 @@ class SimNodeProcess:
     def start(self) -> SimNodeProcess:
         cmd = [sys.executable, "-m", "uavland.cli.main", "ros", "sim-node", "--namespace", self.namespace,
                "--clock", self.clock, *self.extra]  # fmt: skip
-        env = {**os.environ, **self.master.env, "JAX_PLATFORMS": "cpu"}
+        env = {**os.environ, **self.master.env, **child_jax_env(self.master)}
         out = subprocess.PIPE
         self.process = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, text=True)
         deadline = time.monotonic() + SIM_START_TIMEOUT

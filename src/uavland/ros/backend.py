@@ -153,9 +153,7 @@ class RosBackend:
     # -- Backend interface -------------------------------------------------------------------
     def reset(self, position) -> None:
         target = _point(position, "reset position")
-        self._in_episode = False  # accept a restarted vehicle's stamps (from zero again)
-        self._wait_vehicle()
-        self._refresh_platform()
+        self.connect()  # also accepts a restarted vehicle's stamps (from zero again)
         local = target + self.offset
         if self.clock == "lockstep":
             self._send("position", local)  # the vehicle is alive and steps (or BackendError)
@@ -195,6 +193,12 @@ class RosBackend:
         self._pub_pos.unregister()
 
     # -- beyond the interface (policy node) ----------------------------------------------------
+    def connect(self) -> None:
+        """Wait for the vehicle's state and pose (``timeout``) and read the platform's pose."""
+        self._in_episode = False
+        self._wait_vehicle()
+        self._refresh_platform()
+
     def read_local(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity in the vehicle's local frame (float64), fresh or BackendError."""
         if self.clock == "realtime":
@@ -203,7 +207,10 @@ class RosBackend:
             return self._pose[0].copy(), self._velocity[0].copy()
 
     def state_age(self) -> float:
-        """Seconds since the last accepted pose arrived (inf if none)."""
+        """Seconds since the last accepted pose arrived (inf if none). In lockstep 0: time stands
+        still between steps, and every step waits for its own pose (or raises)."""
+        if self.clock == "lockstep":
+            return 0.0
         with self._cond:
             return math.inf if self._pose is None else time.monotonic() - self._pose[2]
 

@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from uavland.backends.embedded import SimParams, control_step, hover_at
+from uavland.backends.embedded import GROUND_STIFFNESS, SimParams, control_step, hover_at
 from uavland.ros import topics
 from uavland.struct import replace
 
@@ -51,7 +51,6 @@ MPC_LAND_SPEED = 0.7  # m/s, PX4 default descent speed in Land mode
 LANDED_HEIGHT = 0.05  # m, body origin above the ground counted as landed (the gear rests ~0.01 m in)
 LANDED_SPEED = 0.2  # m/s
 STATE_PERIOD = 1.0  # s, MAVROS publishes state on every heartbeat (1 Hz) and on changes
-SETTLE_STEPS = 20  # control steps on the ground at start, so the gear has settled
 OFFBOARD_LOSS_ACTIONS = {"hold": topics.HOLD, "land": topics.LAND}
 #: PX4 modes the simulated FCU flies; other PX4 modes are sent (known to MAVROS) but refused.
 FLOWN_MODES = (topics.OFFBOARD, topics.HOLD, topics.LAND)
@@ -98,11 +97,12 @@ class SimVehicle:
         self.last_setpoint = None  # ns
         self.stream_start = None  # ns: first setpoint of the current unbroken stream
         self.hold_position = spawn
-        self.state = hover_at(params, jnp.asarray(spawn))
-        for _ in range(SETTLE_STEPS):  # rest on the ground, rotors stopped
-            self.state = self._step(params, self.state, jnp.zeros(3, jnp.float32), None, False)
-        self.state = replace(self.state, time=jnp.zeros((), jnp.float32))
-        # Compile the other calls now: a first compile (seconds) must not look like a dead vehicle.
+        # At rest on its gear, rotors stopped: the ground spring compressed by the weight. Disarmed on
+        # the ground nothing moves, so a disarmed step only advances the clock (PX4 refuses to
+        # disarm in the air, and so does this vehicle).
+        rest = spawn - np.array([0.0, 0.0, params.iris.weight / GROUND_STIFFNESS], np.float32)
+        self.state = replace(hover_at(params, jnp.asarray(rest)), rotor_speeds=jnp.zeros(4, jnp.float32))
+        # Compile both calls now: a first compile (seconds) must not look like a dead vehicle.
         zero = jnp.zeros(3, jnp.float32)
         jax.block_until_ready(self._step(params, self.state, zero))
         jax.block_until_ready(self._step(params, self.state, zero, jnp.asarray(spawn)))
@@ -180,7 +180,7 @@ class SimVehicle:
             self._enter(self.loss_action)
         p, s = self.params, self.state
         if not self.armed:
-            self.state = self._step(p, s, jnp.zeros(3, jnp.float32), None, False)
+            pass  # at rest on the ground
         elif self.mode == topics.OFFBOARD and self.setpoint.position is None:
             self.state = self._step(p, s, jnp.asarray(self.setpoint.velocity, jnp.float32))
         elif self.mode == topics.OFFBOARD:

@@ -1,0 +1,278 @@
+"""The ROS plug end to end, on a private rosmaster (127.0.0.1, free port) started by the tests.
+
+Topics, rates and the offboard handshake of the sim-node; lockstep episodes equal to the embedded
+backend's; a policy landing through the policy node; and the faults: a vehicle that stops
+publishing, restarts, or publishes NaN or stale poses. Every wait is bounded.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from ros_fixtures import SimNodeProcess, child_jax_env
+
+from uavland.backends.base import BackendError
+
+pytestmark = pytest.mark.ros
+pytest_plugins = ["ros_fixtures"]  # the ros_master and lockstep_sim fixtures
+
+LOCKSTEP = dict(namespace="/uav1/mavros", clock="lockstep")
+
+
+def wait_for(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+class Recorder:
+    """Latest message and arrival times of one topic."""
+
+    def __init__(self, topic, cls):
+        import rospy
+
+        self.times, self.last = [], None
+        self.sub = rospy.Subscriber(topic, cls, self._on, queue_size=100)
+
+    def _on(self, msg):
+        self.times.append(time.monotonic())
+        self.last = msg
+
+    def rate(self, window):
+        t = [x for x in self.times if x >= self.times[-1] - window]
+        return (len(t) - 1) / (t[-1] - t[0])
+
+
+def test_realtime_topics_rates_and_offboard_handshake(ros_master):
+    import rospy
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+
+    from uavland.ros import mavros_msgs, topics
+    from uavland.ros.backend import RosBackend
+
+    ns = "/rt/mavros"
+    with SimNodeProcess(ros_master, ns, "realtime", "--rate", "50"):
+        pose = Recorder(f"{ns}/local_position/pose", PoseStamped)
+        velocity = Recorder(f"{ns}/local_position/velocity_local", TwistStamped)
+        state = Recorder(f"{ns}/state", mavros_msgs.State)
+        wait_for(lambda: len(pose.times) > 60 and state.last is not None, 10, "pose and state")
+        published = dict(rospy.get_published_topics())
+        assert published[f"{ns}/local_position/pose"] == "geometry_msgs/PoseStamped"
+        assert published[f"{ns}/local_position/velocity_local"] == "geometry_msgs/TwistStamped"
+        assert published[f"{ns}/state"] == "mavros_msgs/State"
+        assert 40 <= pose.rate(1.0) <= 60 and 40 <= velocity.rate(1.0) <= 60
+        assert state.last.connected and not state.last.armed
+
+        set_mode = rospy.ServiceProxy(f"{ns}/set_mode", mavros_msgs.SetMode)  # md5 checked on connect
+        arming = rospy.ServiceProxy(f"{ns}/cmd/arming", mavros_msgs.CommandBool)
+        rospy.wait_for_service(f"{ns}/set_mode", timeout=5)
+        # No setpoint stream yet: MAVROS sends the mode, PX4 refuses it.
+        assert set_mode(base_mode=0, custom_mode="OFFBOARD").mode_sent
+        time.sleep(0.3)
+        assert state.last.mode != "OFFBOARD"
+
+        sp = rospy.Publisher(f"{ns}/setpoint_position/local", PoseStamped, queue_size=10)
+        streaming = threading.Event()
+        streaming.set()
+
+        def stream():
+            while streaming.is_set():
+                msg = PoseStamped()
+                msg.pose.position.z = 2.0
+                sp.publish(msg)
+                time.sleep(0.05)
+
+        thread = threading.Thread(target=stream, daemon=True)
+        thread.start()
+        time.sleep(1.3)
+        assert set_mode(base_mode=0, custom_mode="OFFBOARD").mode_sent
+        wait_for(lambda: state.last.mode == "OFFBOARD", 2, "OFFBOARD")
+        assert arming(value=True).success
+        wait_for(lambda: state.last.armed, 2, "armed")
+        wait_for(lambda: pose.last.pose.position.z > 0.5, 5, "take-off")
+        # The stream stops: after COM_OF_LOSS_T (1 s) PX4 fails safe to Hold.
+        streaming.clear()
+        thread.join(1)
+        stopped = time.monotonic()
+        wait_for(lambda: state.last.mode == topics.HOLD, 2.5, "offboard-loss failsafe")
+        assert 0.9 <= time.monotonic() - stopped <= 2.0
+        height = pose.last.pose.position.z
+        time.sleep(0.5)
+        assert abs(pose.last.pose.position.z - height) < 0.5 and state.last.armed  # hovering, not falling
+        sp.unregister()
+
+        # The backend re-engages OFFBOARD itself and steps at the paper's 10 Hz of wall clock.
+        backend = RosBackend(namespace=ns, clock="realtime")
+        try:
+            here = topics.vector(pose.last.pose.position)  # a short fly-back, to keep the test short
+            backend.reset(here + [0.3, 0.0, 0.2])
+            assert state.last.mode == "OFFBOARD"
+            t0 = time.monotonic()
+            for _ in range(10):
+                backend.step(np.array([0.5, 0.0, 0.0]))
+            assert 0.95 <= time.monotonic() - t0 <= 1.2
+            time.sleep(0.5)  # the agent "thinks": the stream goes on (no failsafe), hovering
+            backend.read()
+            assert state.last.mode == "OFFBOARD"
+        finally:
+            backend.close()
+        for r in (pose, velocity, state):
+            r.sub.unregister()
+
+
+def run_episode(env, start, policy):
+    obs, _ = env.reset(options={"start": start})
+    out = [obs]
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        out.append((obs, reward, terminated, truncated, info))
+        if terminated or truncated:
+            return out
+
+
+def test_lockstep_episodes_equal_embedded_backend(lockstep_sim):
+    from uavland.backends.embedded import EmbeddedBackend
+    from uavland.baselines import PDLandingController
+    from uavland.envs.gym_env import LandingEnv
+
+    ros = LandingEnv(backend="ros", backend_options=dict(**LOCKSTEP, reset="teleport"))
+    ref = LandingEnv(backend=EmbeddedBackend())
+    pd = PDLandingController()
+    policies = [pd, lambda obs: np.array([0.7, -0.4], np.float32)]  # a landing, and a miss
+    try:
+        for start, policy in zip([[1.5, -2.0, 3.0], [-2.5, 1.0, 3.0]], policies, strict=True):
+            a, b = run_episode(ros, start, policy), run_episode(ref, start, policy)
+            assert len(a) == len(b) > 10
+            np.testing.assert_array_equal(a[0], b[0])
+            for (oa, *ra), (ob, *rb) in zip(a[1:], b[1:], strict=True):
+                np.testing.assert_array_equal(oa, ob)
+                assert ra == rb
+        assert a[-1][-1]["touchdown"] and not a[-1][-1]["landed"]
+    finally:
+        ros.close()
+
+
+def test_lockstep_reset_flies_back_and_holds(lockstep_sim):
+    import rospy
+    from rosgraph_msgs.msg import Clock
+
+    from uavland.envs.gym_env import LandingEnv
+
+    clock = []
+    sub = rospy.Subscriber("/clock", Clock, lambda m: clock.append(m.clock.to_sec()), queue_size=1000)
+    env = LandingEnv(backend="ros", backend_options=LOCKSTEP)
+    try:
+        start = np.array([1.0, 1.0, 3.0], np.float32)
+        run_episode(env, [-1.0, 2.0, 3.0], lambda obs: np.zeros(2, np.float32))
+        t_end = clock[-1]
+        obs, _ = env.reset(options={"start": start})
+        flown = clock[-1] - t_end
+        assert flown >= 2.0, "a reset that flies back takes simulated seconds, not a jump"
+        position = obs[:3] + np.array(env.task.platform_center)
+        assert np.linalg.norm(position - start) <= 0.15 and np.linalg.norm(obs[3:]) <= 0.15
+        obs2, *_ = env.step(np.zeros(2, np.float32))
+        assert abs(clock[-1] - t_end - flown - 0.1) < 1e-6  # one step = 0.1 s of simulated time
+    finally:
+        env.close()
+        sub.unregister()
+
+
+def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim):
+    cmd = [sys.executable, "-m", "uavland.cli.main", "ros", "policy-node", "pd",
+           "--namespace", "/uav1/mavros", "--clock", "lockstep",
+           "--start", "2.0", "-1.5", "3.0", "--on-touchdown", "hold"]  # fmt: skip
+    env = {**os.environ, **ros_master.env, **child_jax_env(ros_master)}
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    flight = json.loads([line for line in done.stdout.splitlines() if line.startswith("{")][-1])
+    assert flight["outcome"] == "touchdown" and flight["landed"] and flight["red_zone"]
+
+    from uavland.ros.backend import RosBackend
+    from uavland.ros.policy_node import SafetyEnvelope, fly_episode
+    from uavland.task.landing import LandingParams
+
+    backend = RosBackend(**LOCKSTEP)
+    try:
+        fence = SafetyEnvelope(fence_min=(-3.0, -3.0, -0.5), fence_max=(3.0, 3.0, 4.0))
+        away = fly_episode(backend, lambda obs: np.array([1.0, 0.0]), LandingParams(), fence, [1.0, 0.0, 3.0])
+        assert away.outcome.startswith("safety: geofence") and away.steps <= 20
+        for _ in range(20):  # handed back: the vehicle holds a position setpoint and stops
+            backend.hold(backend.read_local()[0])
+        assert np.linalg.norm(backend.read()[1]) < 0.5
+        bad = fly_episode(
+            backend, lambda obs: np.array([np.nan, 0.0]), LandingParams(), fence, [0.0, 0.0, 3.0]
+        )
+        assert bad.outcome.startswith("safety: policy output")
+    finally:
+        backend.close()
+
+
+def test_vehicle_stops_then_restarts(ros_master):
+    from uavland.envs.gym_env import LandingEnv
+
+    ns = "/uav2/mavros"
+    sim = SimNodeProcess(ros_master, ns, "lockstep").start()
+    env = LandingEnv(backend="ros", backend_options=dict(namespace=ns, clock="lockstep", timeout=1.0))
+    try:
+        env.reset(options={"start": [0.0, 1.0, 3.0]})
+        env.step(np.zeros(2, np.float32))
+        sim.kill()  # the vehicle stops publishing mid-episode
+        t0 = time.monotonic()
+        with pytest.raises(BackendError, match="no /uav2/mavros/local_position/pose"):
+            env.step(np.zeros(2, np.float32))
+        assert time.monotonic() - t0 <= 1.5  # timeout (1 s) + margin: never hangs
+        sim.start()  # a new vehicle, stamps from zero, on the ground: picked up at the next reset
+        obs, _ = env.reset(options={"start": [0.0, 1.0, 3.0]})
+        assert abs(obs[2] - 2.0) <= 0.15
+        obs, *_ = env.step(np.zeros(2, np.float32))
+        assert np.all(np.isfinite(obs))
+    finally:
+        env.close()
+        sim.stop()
+
+
+def test_nan_and_stale_poses_are_rejected(ros_master):
+    import rospy
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+
+    from uavland.ros import mavros_msgs
+    from uavland.ros.backend import RosBackend
+
+    ns = "/fake/mavros"
+    pub_pose = rospy.Publisher(f"{ns}/local_position/pose", PoseStamped, queue_size=10, latch=True)
+    pub_vel = rospy.Publisher(f"{ns}/local_position/velocity_local", TwistStamped, queue_size=10, latch=True)
+    pub_state = rospy.Publisher(f"{ns}/state", mavros_msgs.State, queue_size=10, latch=True)
+    pub_state.publish(mavros_msgs.State(connected=True, mode="AUTO.LOITER"))
+    pub_vel.publish(TwistStamped())
+    nan = PoseStamped()
+    nan.pose.position.x = float("nan")
+    pub_pose.publish(nan)
+    backend = RosBackend(namespace=ns, clock="realtime", timeout=1.0, stale_after=0.3)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(BackendError, match="rejected poses: 1 non-finite"):
+            backend.connect()
+        assert time.monotonic() - t0 <= 1.5
+        good = PoseStamped()
+        good.pose.position.z = 2.0
+        pub_pose.publish(good)
+        pub_vel.publish(TwistStamped())
+        backend.connect()
+        backend.read()  # fresh
+        time.sleep(0.4)  # then the vehicle falls silent: its last pose goes stale
+        t0 = time.monotonic()
+        with pytest.raises(BackendError, match="fresh"):
+            backend.read()
+        assert time.monotonic() - t0 <= 1.5
+    finally:
+        backend.close()
+        for p in (pub_pose, pub_vel, pub_state):
+            p.unregister()

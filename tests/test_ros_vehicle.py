@@ -1,0 +1,97 @@
+"""PX4's offboard rules in the sim-node's vehicle, and the policy node's safety envelope (no ROS
+master needed: both are plain Python over the simulator)."""
+
+import numpy as np
+import pytest
+
+from uavland.ros import topics
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def make_vehicle():
+    from uavland.backends.embedded import SimParams
+    from uavland.ros.sim_node import SimVehicle
+
+    def make(**kw):
+        return SimVehicle(SimParams(), (0.0, 0.0, 0.0), **kw)
+
+    return make
+
+
+def stream(vehicle, steps, position=(0.0, 0.0, 3.0)):
+    from uavland.ros.sim_node import Setpoint
+
+    for _ in range(steps):
+        vehicle.receive_setpoint(Setpoint(np.asarray(position, float), np.zeros(3)))
+        vehicle.step()
+
+
+def test_offboard_refused_without_stream_then_accepted(make_vehicle):
+    v = make_vehicle()
+    assert v.set_mode(topics.OFFBOARD) == (True, False)  # MAVROS sends it, PX4 refuses it
+    assert v.mode == topics.HOLD
+    stream(v, 5)  # 0.5 s of stream: not yet enough
+    assert v.set_mode(topics.OFFBOARD) == (True, False)
+    stream(v, 6)
+    assert v.set_mode(topics.OFFBOARD) == (True, True) and v.mode == topics.OFFBOARD
+    assert v.arm(True) == (True, topics.MAV_RESULT_ACCEPTED)
+    assert v.set_mode("NOT_A_MODE") == (False, False)
+
+
+def test_offboard_loss_fails_safe_after_com_of_loss_t(make_vehicle):
+    for action, mode in (("hold", topics.HOLD), ("land", topics.LAND)):
+        v = make_vehicle(offboard_loss=action)
+        stream(v, 11)
+        v.set_mode(topics.OFFBOARD)
+        v.arm(True)
+        stream(v, 30)  # climbing towards 3 m
+        for _ in range(10):  # setpoints stop: 1.0 s = COM_OF_LOSS_T, still offboard
+            v.step()
+        assert v.mode == topics.OFFBOARD
+        v.step()
+        assert v.mode == mode and v.failsafe_events == 1
+        assert v.arm(False)[0] is False  # in the air: disarm refused
+        height = v.position()[2]
+        for _ in range(10):
+            v.step()
+        if action == "hold":
+            assert abs(v.position()[2] - height) < 0.3
+        else:
+            assert v.position()[2] < height - 0.3
+
+
+def test_safety_envelope():
+    from uavland.ros.policy_node import SafetyEnvelope
+
+    env = SafetyEnvelope()
+    ok = np.array([1.0, -1.0, 2.0, 0.5, 0.0, -0.5])
+    assert env.violation(ok, state_age=0.05) is None
+    assert "geofence" in env.violation(ok + [5.0, 0, 0, 0, 0, 0], 0.05)
+    assert "geofence" in env.violation(ok + [0, 0, -3.0, 0, 0, 0], 0.05)
+    assert "stale" in env.violation(ok, state_age=1.0)
+    assert "non-finite" in env.violation(np.array([np.nan, 0, 2, 0, 0, 0]), 0.05)
+    assert "speed" in env.violation(np.array([0, 0, 2, 5.0, 0, 0]), 0.05)
+    limited = env.limit(np.array([6.0, 8.0, 0.0]))
+    np.testing.assert_allclose(limited, [1.8, 2.4, 0.0])
+    np.testing.assert_array_equal(env.limit(np.array([1.0, 0.0, -0.5])), [1.0, 0.0, -0.5])
+    with pytest.raises(ValueError, match="fence"):
+        SafetyEnvelope(fence_min=(0, 0, 0), fence_max=(0, 1, 1))
+    with pytest.raises(ValueError, match="max_speed"):
+        SafetyEnvelope(max_speed=-1.0)
+
+
+def test_missing_ros_says_what_to_install(monkeypatch):
+    import sys
+
+    from uavland.ros import RosUnavailableError, require_ros
+
+    monkeypatch.setitem(sys.modules, "rospy", None)
+    with pytest.raises(RosUnavailableError, match="apt-get install python3-rospy") as err:
+        require_ros()
+    assert "scripts/setup.sh" in str(err.value) and ".pth" in str(err.value)
+    from uavland.envs.gym_env import LandingEnv
+
+    with pytest.raises(RosUnavailableError, match="scripts/setup.sh"):
+        LandingEnv(backend="ros")
