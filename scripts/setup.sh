@@ -3,7 +3,8 @@
 # virtual environment with the package and its extras, and a .pth file that lets the venv import
 # the Debian ROS packages without shadowing its own (SPEC section 3). Idempotent.
 #   UAVLAND_VENV  where the virtual environment goes (default: .venv in the repository)
-#   UAVLAND_NO_ROS=1  skip the Debian packages
+#   UAVLAND_NO_ROS=1  skip the Debian ROS packages
+#   UAVLAND_NO_GL=1   skip the Debian packages for MuJoCo's headless rendering
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${UAVLAND_VENV:-.venv}
@@ -11,14 +12,18 @@ PYTHON=${PYTHON:-python3}
 
 ROS_PACKAGES=(python3-rospy python3-rosmaster python3-roslaunch python3-geometry-msgs python3-std-msgs
   python3-std-srvs python3-nav-msgs python3-genpy python3-genmsg ros-std-msgs)
-if [[ ${UAVLAND_NO_ROS:-0} != 1 ]]; then
-  missing=()
-  for p in "${ROS_PACKAGES[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
-  if ((${#missing[@]})); then
-    SUDO=$([[ $(id -u) == 0 ]] || echo sudo)
-    $SUDO apt-get update -q
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
-  fi
+# MuJoCo's offscreen renderer without a display (MUJOCO_GL=egl): EGL and Mesa's software
+# rasteriser (swrast), what `uavland render` and tests/test_mujoco_render.py use.
+GL_PACKAGES=(libegl1 libegl-mesa0 libopengl0 libgl1-mesa-dri)
+wanted=()
+[[ ${UAVLAND_NO_ROS:-0} == 1 ]] || wanted+=("${ROS_PACKAGES[@]}")
+[[ ${UAVLAND_NO_GL:-0} == 1 ]] || wanted+=("${GL_PACKAGES[@]}")
+missing=()
+for p in "${wanted[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+if ((${#missing[@]})); then
+  SUDO=$([[ $(id -u) == 0 ]] || echo sudo)
+  $SUDO apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
 [[ -x $VENV/bin/python ]] || "$PYTHON" -m venv "$VENV"

@@ -1,9 +1,13 @@
 """The MuJoCo backend flies the same iris as the embedded simulator (issue 6)."""
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-import pytest
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoco is imported
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -16,6 +16,7 @@ COMMANDS = [
     "uavland.cli.task_commands",
     "uavland.cli.compare_commands",
     "uavland.cli.ros_commands",
+    "uavland.cli.render_commands",
 ]
 
 

@@ -4,6 +4,11 @@ flight controller and motor model, the platform, the ground, and an offscreen re
 ``LandingEnv(backend="mujoco")`` flies one vehicle; ``MujocoFleet`` many at once; docs/mujoco.md
 describes the cross-check against the embedded simulator, transfer and videos."""
 
+import os
+
+# Offscreen rendering without a display (docs/mujoco.md, "Videos"); MuJoCo reads this on import.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 try:
     import mujoco  # noqa: F401
 except ImportError as err:  # pragma: no cover - depends on the installation

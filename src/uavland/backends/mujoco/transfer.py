@@ -1,0 +1,151 @@
+"""Transfer: a policy flown on MuJoCo with the task's measures (SPEC section 5).
+
+``evaluate_on_backend(policy, fleet, starts)`` flies one episode from each start on a
+``MujocoFleet`` (all starts side by side, one MuJoCo world) or any ``Backend`` (one after the
+other), under the same task functions as the embedded simulator's ``uavland.evaluation.rollout``,
+and returns its ``Episodes``, so ``uavland.evaluation.summarize`` gives the same measures. Test
+conditions can be randomised (``uavland.task.randomization``): each episode's vehicle, wind and
+sensor noise are drawn from its key with the same functions the training path uses.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from uavland.backends.base import Backend
+from uavland.backends.mujoco.sim import MujocoFleet
+from uavland.evaluation import Episodes
+from uavland.task import landing
+from uavland.task import randomization as dr
+from uavland.vehicle.iris import IrisParams
+
+
+@functools.lru_cache(maxsize=8)
+def _task_functions(task: landing.LandingParams, r: dr.Randomization, control_dt: float):
+    """The task's functions over a batch of vehicles, compiled once per task."""
+    return {
+        "observe": jax.jit(jax.vmap(lambda p, v: landing.observe(task, p, v))),
+        "start": jax.jit(jax.vmap(lambda o: landing.start(task, o))),
+        "setpoint": jax.jit(jax.vmap(lambda o, a: landing.velocity_setpoint(task, o, a))),
+        "transition": jax.jit(jax.vmap(lambda s, a, o: landing.transition(task, s, a, o))),
+        "sample": jax.jit(jax.vmap(lambda iris, k: dr.sample_episode(r, iris, k), in_axes=(None, 0))),
+        "advance": jax.jit(jax.vmap(lambda c: dr.advance(r, c, control_dt))),
+        "force": jax.jit(jax.vmap(dr.external_force)),
+    }
+
+
+class _OneByOne:
+    """A ``Backend`` seen as a fleet of one (for backends without a batched form)."""
+
+    def __init__(self, backend: Backend):
+        self.backend, self.n, self.control_dt = backend, 1, backend.control_dt
+
+    def reset(self, positions) -> None:
+        self.backend.reset(np.asarray(positions)[0])
+
+    def step(self, setpoints, external_force=None) -> None:
+        if external_force is None:
+            self.backend.step(np.asarray(setpoints)[0])
+        else:
+            self.backend.step(np.asarray(setpoints)[0], external_force=np.asarray(external_force)[0])
+
+    def read(self):
+        position, velocity = self.backend.read()
+        return np.asarray(position)[None], np.asarray(velocity)[None]
+
+
+def evaluate_on_backend(
+    policy: Callable,
+    backend: MujocoFleet | Backend,
+    starts,
+    task: landing.LandingParams | None = None,
+    randomization: dr.Randomization | None = None,
+    key: jax.Array | None = None,
+    record_trajectory: bool = False,
+    on_substep: Callable[[MujocoFleet], None] | None = None,
+):
+    """Fly one episode of ``policy`` from each world start (n, 3) and return ``Episodes``
+    (and the true observations, (steps + 1, n, 6), if ``record_trajectory``).
+
+    ``policy`` maps a batch of observations (k, 6) to actions (k, 2) (numpy or JAX; actions are
+    clipped to [-1, 1] as the task does). A ``MujocoFleet`` of any size flies the starts in
+    chunks of its size; another ``Backend`` one at a time. With ``randomization`` (needs ``key``),
+    each episode draws its vehicle (``MujocoFleet`` only), wind and observation noise.
+    ``on_substep(fleet)`` runs after every physics step (``MujocoFleet`` only; videos use it)."""
+    task = task or landing.LandingParams()
+    r = randomization or dr.OFF
+    starts = np.asarray(starts, np.float64)
+    if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
+        raise ValueError(f"starts must be a finite (n, 3) array of world positions, got shape {starts.shape}")
+    if r.enabled and key is None:
+        raise ValueError("randomization is on: pass key= to draw the episodes' conditions")
+    if r.vehicle and not isinstance(backend, MujocoFleet):
+        raise ValueError(f"vehicle randomisation needs a MujocoFleet, got {type(backend).__name__}")
+    fleet = backend if isinstance(backend, MujocoFleet) else _OneByOne(backend)
+    keys = jax.random.split(key, len(starts)) if r.enabled else [None] * len(starts)
+    chunks = [
+        _fly(policy, fleet, starts[i : i + fleet.n], keys[i : i + fleet.n], task, r, on_substep)
+        for i in range(0, len(starts), fleet.n)
+    ]
+    episodes = jax.tree.map(lambda *parts: np.concatenate(parts)[: len(starts)], *[c[0] for c in chunks])
+    if record_trajectory:
+        return episodes, np.concatenate([c[1] for c in chunks], axis=1)[:, : len(starts)]
+    return episodes
+
+
+def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomization, on_substep=None):
+    """One chunk of at most ``fleet.n`` episodes, side by side; finished episodes keep flying
+    but their measures are frozen at the step they ended (as ``evaluation.rollout`` does)."""
+    n, k = fleet.n, len(starts)
+    if k < n:  # pad the last chunk with copies of its first start; dropped afterwards
+        starts = np.concatenate([starts, np.repeat(starts[:1], n - k, axis=0)])
+        keys = list(keys) + [keys[0]] * (n - k)
+    f = _task_functions(task, r, fleet.control_dt)
+    iris = fleet.sim.iris if isinstance(fleet, MujocoFleet) else IrisParams()
+    conditions = f["sample"](iris, jnp.stack(keys)) if r.enabled else None
+    if isinstance(fleet, MujocoFleet):
+        vehicles = [iris] * n
+        if r.vehicle:
+            vehicles = [jax.tree.map(lambda x, i=i: x[i], conditions.iris) for i in range(n)]
+        fleet.set_vehicles(vehicles)
+
+    fleet.reset(starts)
+    true_obs = f["observe"](*map(jnp.asarray, fleet.read()))
+    state, seen = f["start"](true_obs), true_obs
+    done = np.zeros(n, bool)
+    total = np.zeros(n)
+    end: dict[str, np.ndarray] = {}
+    trajectory = [np.asarray(true_obs)]
+    for _ in range(task.max_steps):
+        action = jnp.clip(jnp.asarray(policy(np.asarray(seen)), jnp.float32).reshape(n, 2), -1.0, 1.0)
+        force, noise = None, 0.0
+        if conditions is not None:
+            force = np.asarray(f["force"](conditions))
+            conditions, noise = f["advance"](conditions)
+        setpoints = np.asarray(f["setpoint"](seen, action))
+        if on_substep is None:
+            fleet.step(setpoints, external_force=force)
+        else:
+            fleet.step(setpoints, external_force=force, on_substep=on_substep)
+        true_obs = f["observe"](*map(jnp.asarray, fleet.read()))
+        state, reward, terminated, truncated, info = f["transition"](state, action, true_obs)
+        info = {**jax.tree.map(np.asarray, info), "length": np.asarray(state.step)}
+        for name, value in info.items():
+            end[name] = np.where(done, end.get(name, value), value)
+        total += np.where(done, 0.0, np.asarray(reward))
+        done = done | np.asarray(terminated) | np.asarray(truncated)
+        seen = true_obs + noise  # what the agent sees next; the measures above use the truth
+        trajectory.append(np.asarray(true_obs))
+        if done.all():
+            break
+    trajectory += [trajectory[-1]] * (task.max_steps + 1 - len(trajectory))  # hold after the end
+    episodes = Episodes(
+        total.astype(np.float32), end["length"], end["touchdown"], end["landed"], end["red_zone"],
+        end["touchdown_speed"], end["distance_to_center"],
+    )  # fmt: skip
+    return jax.tree.map(lambda x: x[:k], episodes), np.stack(trajectory)[:, :k]

@@ -1,0 +1,166 @@
+"""``uavland render``: a video of evaluation landings (MuJoCo's renderer, or matplotlib).
+
+    uavland render runs/sac --out landing.mp4            # a trained run's policy, 3 landings
+    uavland render pd --out pd.gif --episodes 2          # the scripted PD baseline
+
+With MuJoCo installed the video comes from its offscreen renderer (chase camera, platform, the
+flown path); without it, or with ``--backend embedded``, from the embedded simulator's
+matplotlib flight plot, one frame per agent step.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+BUILTIN_POLICIES = ("pd", "zero-action")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("render", help="write a video (.mp4 or .gif) of evaluation landings")
+    p.add_argument(
+        "policy", help=f"a run folder written by `uavland train`, or one of {list(BUILTIN_POLICIES)}"
+    )
+    p.add_argument("--out", type=Path, required=True, help="video file to write: .mp4 or .gif")
+    p.add_argument("--episodes", type=int, default=3, help="landings to film, one after another (default 3)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the default start positions (default 1)")
+    p.add_argument("--backend", choices=("mujoco", "embedded"), default="mujoco",
+                   help="mujoco (default; its renderer) or embedded (matplotlib flight plot)")  # fmt: skip
+    p.add_argument("--view", choices=("chase", "overview"), default="chase", help="camera (default chase)")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--fps", type=int, default=25, help="frames per second of flight (default 25, real time)")
+    p.add_argument("--platform-collision", action="store_true", help="the platform is a contact surface")
+    p.add_argument("--shadows", action="store_true", help="render shadows (about twice as slow in software)")
+    p.set_defaults(func=run_render)
+
+
+def load_any_policy(name: str):
+    """A built-in baseline by name, or the policy of a run folder (``uavland.policy``); and the
+    task it was trained on."""
+    from uavland import baselines
+    from uavland.task.landing import LandingParams
+
+    if name == "pd":
+        return baselines.PDLandingController(), LandingParams()
+    if name == "zero-action":
+        return baselines.zero_action, LandingParams()
+    from uavland.policy import load_policy
+
+    policy = load_policy(name)
+    task = LandingParams()
+    if Path(name).is_dir() and (Path(name) / "config.json").is_file():
+        from uavland.agents import run
+
+        task = run.read_config(name).task
+    return policy, task
+
+
+def run_render(args) -> int:
+    import jax
+
+    from uavland import evaluation
+    from uavland.envs import functional
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.out.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--out must end in .mp4 or .gif, got {str(args.out)!r}")
+    if args.width < 16 or args.height < 16:
+        raise ValueError(f"--width and --height must be >= 16 pixels, got {args.width} x {args.height}")
+    policy, task = load_any_policy(args.policy)
+    starts = evaluation.default_starts(
+        functional.EnvParams(task=task), jax.random.PRNGKey(args.seed), args.episodes
+    )
+    backend = args.backend
+    if backend == "mujoco":
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        try:
+            from uavland.backends.mujoco import MujocoFleet
+            from uavland.backends.mujoco.render import render_landings
+        except ImportError as err:
+            print(
+                f"uavland render: {err}; falling back to the embedded simulator's flight plot",
+                file=sys.stderr,
+            )
+            backend = "embedded"
+    if backend == "mujoco":
+        fleet = MujocoFleet(1, task=task, platform_collision=args.platform_collision)
+        frames, episodes = render_landings(
+            policy, starts, fleet, args.width, args.height, args.fps, args.view, args.shadows
+        )
+        path = write_video(frames, args.out, args.fps)
+    else:
+        frames, episodes = flight_plot_frames(policy, task, starts, args.width, args.height)
+        path = write_video(frames, args.out, fps=10)
+    m = evaluation.summarize(episodes)
+    print(
+        f"{path}: {m['episodes']} landings, success {m['success_rate']:.2f}, "
+        f"red zone {m['red_zone_rate']:.2f}"
+    )
+    return 0
+
+
+def flight_plot_frames(policy, task, starts, width: int, height: int):
+    """The fallback: each landing flown on the embedded simulator and drawn step by step with
+    ``uavland.plotting`` (one frame per agent step). Returns ``(frames, Episodes)``."""
+    import jax
+    import numpy as np
+
+    from uavland import evaluation, plotting
+    from uavland.envs import functional
+
+    params = functional.EnvParams(task=task)
+    reset, step = jax.jit(functional.reset_to), jax.jit(functional.step)
+    frames, ends = [], []
+    for start in np.asarray(starts):
+        state, obs = reset(params, start)
+        path, info = [np.asarray(obs)], None
+        for _ in range(task.max_steps):
+            action = np.clip(np.asarray(policy(np.asarray(obs)), np.float32), -1.0, 1.0)
+            state, obs, _, terminated, truncated, info = step(params, state, action)
+            path.append(np.asarray(obs))
+            frames.append(_sized(plotting.flight_rgb(np.stack(path), task), width, height))
+            if terminated or truncated:
+                break
+        frames += [frames[-1]] * 5
+        ends.append({**jax.tree.map(np.asarray, info), "length": len(path) - 1})
+    episodes = evaluation.Episodes(
+        np.full(len(ends), np.nan, np.float32), *(np.array([e[name] for e in ends]) for name in (
+            "length", "touchdown", "landed", "red_zone", "touchdown_speed", "distance_to_center"))
+    )  # fmt: skip
+    return frames, episodes
+
+
+def _sized(frame, width: int, height: int):
+    import numpy as np
+    from PIL import Image
+
+    return np.asarray(Image.fromarray(frame).resize((width, height)))
+
+
+def write_video(frames, out: Path, fps: int) -> Path:
+    """RGB frames as ``.mp4`` (imageio + imageio-ffmpeg, which ships its ffmpeg: the mujoco
+    extra) or ``.gif`` (Pillow, which matplotlib already needs)."""
+    from PIL import Image
+
+    out = Path(out)
+    if not frames:
+        raise ValueError("no frames to write")
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"video file must end in .mp4 or .gif, got {out.name!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == ".gif":
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(out, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+        return out
+    try:
+        import imageio.v2 as imageio
+    except ImportError as err:
+        raise ValueError("writing .mp4 needs imageio and imageio-ffmpeg (pip install 'uavland[mujoco]'); "
+                         "write a .gif instead") from err  # fmt: skip
+    with imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=8) as writer:
+        for f in frames:
+            writer.append_data(f)
+    return out
