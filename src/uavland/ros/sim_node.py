@@ -236,7 +236,6 @@ class SimNode:
         self.vehicle = SimVehicle(params, spawn, offboard_loss, loss_timeout)
         self.lock = threading.Lock()
         self.publish_clock = publish_clock and clock == "lockstep"
-        self.wall_start = time.time_ns()
         self.last_state_publish = None
         self.last_state = None
 
@@ -271,7 +270,7 @@ class SimNode:
 
     # -- time stamps -------------------------------------------------------------------------
     def _stamp_ns(self) -> int:
-        return self.vehicle.now if self.clock == "lockstep" else self.wall_start + self.vehicle.now
+        return self.vehicle.now if self.clock == "lockstep" else time.time_ns()  # MAVROS: ROS time now
 
     # -- publishing (caller holds the lock) --------------------------------------------------
     def _publish(self, force_state: bool = False) -> None:
@@ -375,7 +374,7 @@ class SimNode:
             delay = next_tick - time.monotonic_ns()
             if delay > 0:
                 time.sleep(delay / 1e9)
-            elif delay < -10 * period:  # far behind (machine busy): run slower than real time
+            elif delay < -period:  # behind (machine busy): run slower than real time, never in bursts
                 next_tick = time.monotonic_ns()
 
 
