@@ -185,8 +185,34 @@ def test_lockstep_reset_flies_back_and_holds(lockstep_sim):
         sub.unregister()
 
 
-def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim):
-    cmd = [sys.executable, "-m", "uavland.cli.main", "ros", "policy-node", "pd",
+def write_pd_policy_file(directory):
+    """A policy file in uavland.policy's format whose actor computes the PD baseline's law
+    (tanh((-kp p - kd v) / max_speed), with relu(z) - relu(-z) = z): the file path of the policy
+    node, with a policy known to land. None if this uavland has no uavland.policy."""
+    try:
+        from uavland.policy import FILENAME, FORMAT
+    except ImportError:
+        return None
+    kp, kd, speed = 1.5, 0.3, 3.0
+    law = np.zeros((6, 2), np.float32)
+    law[0, 0] = law[1, 1] = -kp / speed
+    law[3, 0] = law[4, 1] = -kd / speed
+    w1 = np.concatenate([law, -law], axis=1)  # hidden [u, -u]
+    w2 = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], np.float32)
+    meta = {"format": FORMAT, "algo": "pd-test", "max_horizontal_speed": speed}
+    arrays = {
+        "layer0.w": w1,
+        "layer0.b": np.zeros(4, np.float32),
+        "layer1.w": w2,
+        "layer1.b": np.zeros(2, np.float32),
+    }
+    np.savez(directory / FILENAME, **arrays, __meta__=np.frombuffer(json.dumps(meta).encode(), np.uint8))
+    return str(directory)
+
+
+def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim, tmp_path):
+    policy = write_pd_policy_file(tmp_path) or "pd"
+    cmd = [sys.executable, "-m", "uavland.cli.main", "ros", "policy-node", policy,
            "--namespace", "/uav1/mavros", "--clock", "lockstep",
            "--start", "2.0", "-1.5", "3.0", "--on-touchdown", "hold"]  # fmt: skip
     env = {**os.environ, **ros_master.env, **child_jax_env(ros_master)}

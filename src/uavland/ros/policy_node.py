@@ -31,6 +31,7 @@ import jax
 import numpy as np
 
 from uavland.backends.base import BackendError
+from uavland.struct import replace
 from uavland.task import landing
 
 # The task's functions, compiled once (eager JAX would compile each operation on first use).
@@ -90,17 +91,22 @@ class SafetyEnvelope:
 
 
 def load_policy(policy: str, task: landing.LandingParams):
-    """'pd' (the scripted PD baseline) or a training run's directory (``uavland.load_policy``)."""
+    """(policy, task): 'pd' (the scripted PD baseline) or a training run's directory / policy.npz
+    (``uavland.policy.load_policy``), with the task's ``max_horizontal_speed`` the policy was
+    trained with (it scales the policy's action into m/s)."""
     if policy == "pd":
         from uavland.baselines import PDLandingController
 
-        return PDLandingController(max_horizontal_speed=task.max_horizontal_speed)
-    import uavland
-
-    loader = getattr(uavland, "load_policy", None)
-    if loader is None:
-        raise ValueError(f"cannot load {policy!r}: this uavland has no uavland.load_policy; use 'pd'")
-    return loader(policy)
+        return PDLandingController(max_horizontal_speed=task.max_horizontal_speed), task
+    try:
+        from uavland.policy import load_policy as load
+    except ImportError as err:
+        raise ValueError(
+            f"cannot load {policy!r}: this uavland has no uavland.policy ({err}); use 'pd'"
+        ) from err
+    loaded = load(policy)
+    speed = loaded.meta.get("max_horizontal_speed", task.max_horizontal_speed)
+    return loaded, replace(task, max_horizontal_speed=float(speed))
 
 
 @dataclass
@@ -172,18 +178,19 @@ def main(args) -> int:
     """``uavland ros policy-node`` (arguments: ``uavland.cli.ros_commands``)."""
     from uavland.ros.backend import RosBackend
 
-    task = landing.LandingParams()
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     envelope_options = {}
     if args.fence is not None:
         f = args.fence
         envelope_options.update(fence_min=(f[0], f[2], f[4]), fence_max=(f[1], f[3], f[5]))
-    envelope_options["max_speed"] = task.max_horizontal_speed if args.max_speed is None else args.max_speed
+    if args.max_speed is not None:
+        envelope_options["max_speed"] = args.max_speed
     if args.stale_after is not None:
         envelope_options["stale_after"] = args.stale_after
+    policy, task = load_policy(args.policy, landing.LandingParams())
+    envelope_options.setdefault("max_speed", task.max_horizontal_speed)
     envelope = SafetyEnvelope(**envelope_options)
-    policy = load_policy(args.policy, task)
     backend = RosBackend(namespace=args.namespace, clock=args.clock, platform=args.platform,
                          platform_param=args.platform_param, platform_topic=args.platform_topic,
                          node_name="uavland_policy")  # fmt: skip
