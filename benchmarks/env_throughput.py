@@ -139,13 +139,12 @@ def main(argv: list[str] | None = None) -> None:
     rows: list[tuple[str, float, int, float]] = []
     measure = dict(seconds=args.seconds, repeats=args.repeats)
 
-    rows.append((f'gym.make("{uavland.ENV_ID}")', median_rate(gym_runner(gym.make(uavland.ENV_ID)), 1, **measure), substeps, control_dt))
-    for n in args.batches:
-        rows.append((f"make_vec num_envs={n}", median_rate(vector_runner(n), n, **measure), substeps, control_dt))
-    for n in args.batches:
-        rows.append((f"vmap control_step N={n}", median_rate(control_step_runner(n), n, **measure), substeps, control_dt))
-    for n in args.batches:
-        rows.append((f"vmap functional.step N={n}", median_rate(functional_step_runner(n), n, **measure), substeps, control_dt))
+    runs = [(f'gym.make("{uavland.ENV_ID}")', 1, gym_runner(gym.make(uavland.ENV_ID)))]
+    runs += [(f"make_vec num_envs={n}", n, vector_runner(n)) for n in args.batches]
+    runs += [(f"vmap control_step N={n}", n, control_step_runner(n)) for n in args.batches]
+    runs += [(f"vmap functional.step N={n}", n, functional_step_runner(n)) for n in args.batches]
+    for name, n, run in runs:
+        rows.append((name, median_rate(run, n, **measure), substeps, control_dt))
 
     peer = None if args.no_peer else peer_env()
     peer_rate = None

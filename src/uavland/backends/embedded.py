@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from uavland.struct import pytree_dataclass
 from uavland.vehicle import geometry, motors, px4
+from uavland.vehicle.geometry import Quat, Vec3
 from uavland.vehicle.iris import IrisParams
 from uavland.vehicle.px4 import ControllerState, PX4Params
 
@@ -46,6 +48,10 @@ class SimParams:
 
 @pytree_dataclass
 class SimState:
+    """The vehicle's state. Fields are arrays at the interface; inside ``control_step``'s
+    substep loop the same record holds ``geometry`` components (``components()``), which is
+    what lets XLA fuse the batched loop (``uavland.vehicle.geometry``)."""
+
     position: jnp.ndarray  # (3,) m, world ENU, body origin
     velocity: jnp.ndarray  # (3,) m/s, world
     attitude: jnp.ndarray  # (4,) quaternion (w, x, y, z), body FLU -> world
@@ -53,6 +59,26 @@ class SimState:
     rotor_speeds: jnp.ndarray  # (4,) rad/s
     controller: ControllerState
     time: jnp.ndarray  # () s of simulated time since reset
+
+    def components(self) -> SimState:
+        """This state with every vector as ``geometry`` components (what the substep loop carries)."""
+        rotors = self.rotor_speeds
+        if not isinstance(rotors, tuple):
+            rotors = tuple(rotors[..., i] for i in range(rotors.shape[-1]))
+        return SimState(
+            Vec3.of(self.position), Vec3.of(self.velocity), Quat.of(self.attitude), Vec3.of(self.body_rates),
+            rotors, self.controller.components(), self.time,
+        )  # fmt: skip
+
+    def arrays(self) -> SimState:
+        """This state with every vector as an array (the interface form)."""
+        rotors = self.rotor_speeds
+        if isinstance(rotors, tuple):
+            rotors = jnp.stack(rotors, axis=-1)
+        return SimState(
+            Vec3.of(self.position).array(), Vec3.of(self.velocity).array(), Quat.of(self.attitude).array(),
+            Vec3.of(self.body_rates).array(), rotors, self.controller.arrays(), self.time,
+        )  # fmt: skip
 
 
 def hover_at(params: SimParams, position: jnp.ndarray) -> SimState:
@@ -70,15 +96,15 @@ def hover_at(params: SimParams, position: jnp.ndarray) -> SimState:
     )
 
 
-def _ground_contact(position, velocity, body_rates):
+def _ground_contact(position: Vec3, velocity: Vec3, body_rates: Vec3) -> tuple[Vec3, Vec3]:
     """Force (world) and moment (body) from the ground at z = 0."""
-    depth = jnp.maximum(-position[2], 0.0)
+    depth = jnp.maximum(-position.z, 0.0)
     in_contact = depth > 0.0
-    normal = jnp.where(in_contact, GROUND_STIFFNESS * depth - GROUND_DAMPING * velocity[2], 0.0)
+    normal = jnp.where(in_contact, GROUND_STIFFNESS * depth - GROUND_DAMPING * velocity.z, 0.0)
     normal = jnp.maximum(normal, 0.0)  # the ground pushes, never pulls
-    friction = jnp.where(in_contact, -GROUND_FRICTION * velocity[:2], 0.0)
-    moment = jnp.where(in_contact, -GROUND_ANGULAR_DAMPING * body_rates, 0.0)
-    return jnp.concatenate([friction, normal[None]]), moment
+    friction = (jnp.where(in_contact, -GROUND_FRICTION * v, 0.0) for v in velocity[:2])
+    moment = Vec3(*(jnp.where(in_contact, -GROUND_ANGULAR_DAMPING * w, 0.0) for w in body_rates))
+    return Vec3(*friction, normal), moment
 
 
 def physics_substep(
@@ -91,25 +117,28 @@ def physics_substep(
 ) -> SimState:
     """One physics step: flight controller, motors, forces, rigid body (semi-implicit Euler).
 
-    ``external_force`` (world frame, N) is any other force on the body, e.g. a wind gust."""
+    ``external_force`` (world frame, N) is any other force on the body, e.g. a wind gust.
+    Takes and returns an array ``SimState`` or a component one (``SimState.components``)."""
+    as_arrays = not isinstance(state.position, Vec3)
+    state = state.components()
     iris, dt = params.iris, params.physics_dt
     commands, controller = px4.cascade(
-        params.px4, iris, mixer, state.controller, velocity_sp, state.velocity, state.attitude, state.body_rates,
-        dt, armed,
+        params.px4, iris, mixer, state.controller, Vec3.of(velocity_sp), state.velocity, state.attitude,
+        state.body_rates, dt, armed,
     )  # fmt: skip
     rotor_speeds = motors.lag(iris, state.rotor_speeds, motors.speed_reference(iris, commands), dt)
     body_velocity = geometry.rotate_inverse(state.attitude, state.velocity)
     rotor_force, rotor_moment = motors.wrench(iris, rotor_speeds, body_velocity, state.body_rates)
     ground_force, ground_moment = _ground_contact(state.position, state.velocity, state.body_rates)
 
-    force = geometry.rotate(state.attitude, rotor_force) + ground_force + external_force
-    force = force + jnp.array([0.0, 0.0, -iris.weight])
+    force = geometry.rotate(state.attitude, rotor_force) + ground_force + Vec3.of(external_force)
+    force = force + Vec3(0.0, 0.0, -iris.weight)
     velocity = state.velocity + force / iris.mass * dt
-    inertia = jnp.asarray(iris.inertia, dtype=jnp.float32)
-    moment = rotor_moment + ground_moment - jnp.cross(state.body_rates, inertia * state.body_rates)
+    inertia = Vec3.of(iris.inertia)
+    moment = rotor_moment + ground_moment - geometry.cross(state.body_rates, inertia * state.body_rates)
     body_rates = state.body_rates + moment / inertia * dt
 
-    return SimState(
+    new = SimState(
         position=state.position + velocity * dt,
         velocity=velocity,
         attitude=geometry.integrate(state.attitude, body_rates, dt),
@@ -118,6 +147,7 @@ def physics_substep(
         controller=controller,
         time=state.time + dt,
     )
+    return new.arrays() if as_arrays else new
 
 
 def control_step(
@@ -135,17 +165,22 @@ def control_step(
     (PX4's offboard position mode). ``armed=False`` stops the motors. ``external_force``
     (world frame, N; default none) is held on the body for the whole step (wind)."""
     mixer = px4.mixer_matrix(params.iris)
-    velocity_sp = jnp.asarray(velocity_sp, dtype=jnp.float32)
+    velocity_sp = Vec3.of(jnp.asarray(velocity_sp, dtype=jnp.float32))
     armed = jnp.asarray(armed, dtype=jnp.float32)
-    force = jnp.zeros(3, jnp.float32) if external_force is None else jnp.asarray(external_force, jnp.float32)
+    force = (
+        Vec3(0.0, 0.0, 0.0) if external_force is None else Vec3.of(jnp.asarray(external_force, jnp.float32))
+    )
+    if position_sp is not None:
+        position_sp = Vec3.of(jnp.asarray(position_sp, jnp.float32))
 
     def substep(_, s: SimState) -> SimState:
         sp = velocity_sp
         if position_sp is not None:
-            sp = sp + px4.position_control(params.px4, jnp.asarray(position_sp, jnp.float32), s.position)
+            sp = sp + px4.position_control(params.px4, position_sp, s.position)
         return physics_substep(params, mixer, s, sp, armed, force)
 
-    return jax.lax.fori_loop(0, params.substeps, substep, state)
+    # The loop carries components, unpacked once per agent step (uavland.vehicle.geometry).
+    return jax.lax.fori_loop(0, params.substeps, substep, state.components()).arrays()
 
 
 class EmbeddedBackend:

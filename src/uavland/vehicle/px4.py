@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from uavland.struct import pytree_dataclass
 from uavland.vehicle import geometry
+from uavland.vehicle.geometry import Vec3
 from uavland.vehicle.iris import IrisParams
 
 
@@ -60,12 +61,24 @@ class PX4Params:
 
 @pytree_dataclass
 class ControllerState:
-    """Integrators and the previous measurements the derivative terms difference against."""
+    """Integrators and the previous measurements the derivative terms difference against.
+
+    Fields are ``(3,)`` arrays at the interface; inside the simulator's substep loop the same
+    record holds ``geometry.Vec3`` components (module docstring of ``geometry``)."""
 
     velocity_integral: jnp.ndarray  # (3,) m/s^2, world frame
     rate_integral: jnp.ndarray  # (3,) normalised torque
     previous_velocity: jnp.ndarray  # (3,) m/s
     previous_rates: jnp.ndarray  # (3,) rad/s
+
+    def _fields(self) -> tuple:
+        return (self.velocity_integral, self.rate_integral, self.previous_velocity, self.previous_rates)
+
+    def components(self) -> ControllerState:
+        return ControllerState(*(Vec3.of(v) for v in self._fields()))
+
+    def arrays(self) -> ControllerState:
+        return ControllerState(*(Vec3.of(v).array() for v in self._fields()))
 
 
 def initial_state(velocity: jnp.ndarray, rates: jnp.ndarray) -> ControllerState:
@@ -73,121 +86,124 @@ def initial_state(velocity: jnp.ndarray, rates: jnp.ndarray) -> ControllerState:
     return ControllerState(zeros, zeros, jnp.asarray(velocity, jnp.float32), jnp.asarray(rates, jnp.float32))
 
 
-def position_control(px4: PX4Params, position_sp: jnp.ndarray, position: jnp.ndarray) -> jnp.ndarray:
+def position_control(px4: PX4Params, position_sp, position):
     """P position controller: velocity setpoint towards a position setpoint (MPC_XY_P, MPC_Z_P)."""
-    gain = jnp.array([px4.xy_pos_p, px4.xy_pos_p, px4.z_pos_p])
-    return gain * (position_sp - position)
+    gain = Vec3(px4.xy_pos_p, px4.xy_pos_p, px4.z_pos_p)
+    return geometry.like(gain * (Vec3.of(position_sp) - Vec3.of(position)), position)
 
 
-def limit_velocity_setpoint(px4: PX4Params, velocity_sp: jnp.ndarray) -> jnp.ndarray:
+def limit_velocity_setpoint(px4: PX4Params, velocity_sp: Vec3) -> Vec3:
     """Horizontal speed to MPC_XY_VEL_MAX (keeping direction), climb and sink to their limits."""
-    xy = velocity_sp[:2]
-    norm = geometry.norm(xy)
-    xy = xy * jnp.minimum(1.0, px4.xy_vel_max / jnp.maximum(norm, 1e-9))
-    z = jnp.clip(velocity_sp[2], -px4.z_vel_max_down, px4.z_vel_max_up)
-    return jnp.concatenate([xy, z[None]])
+    scale = jnp.minimum(1.0, px4.xy_vel_max / jnp.maximum(geometry.norm(velocity_sp[:2]), 1e-9))
+    z = jnp.clip(velocity_sp.z, -px4.z_vel_max_down, px4.z_vel_max_up)
+    return Vec3(velocity_sp.x * scale, velocity_sp.y * scale, z)
 
 
-def _limit_tilt(body_z: jnp.ndarray, tilt_max: float) -> jnp.ndarray:
+def _limit_tilt(body_z: Vec3, tilt_max: float) -> Vec3:
     """ControlMath::limitTilt: rotate body_z towards vertical until its tilt is <= tilt_max."""
-    horizontal = body_z[:2]
-    h_norm = geometry.norm(horizontal)
-    limited = jnp.concatenate(
-        [horizontal / jnp.maximum(h_norm, 1e-9) * jnp.sin(tilt_max), jnp.cos(tilt_max)[None]]
+    h_norm = jnp.maximum(geometry.norm(body_z[:2]), 1e-9)
+    limited = Vec3(
+        body_z.x / h_norm * jnp.sin(tilt_max), body_z.y / h_norm * jnp.sin(tilt_max), jnp.cos(tilt_max)
     )
-    return jnp.where(body_z[2] < jnp.cos(tilt_max), limited, body_z)
+    too_tilted = body_z.z < jnp.cos(tilt_max)
+    return Vec3(*(jnp.where(too_tilted, a, b) for a, b in zip(limited, body_z, strict=True)))
 
 
 def velocity_control(
     px4: PX4Params,
     hover_thrust: float,
     gravity: float,
-    integral: jnp.ndarray,
-    velocity_sp: jnp.ndarray,
-    velocity: jnp.ndarray,
-    acceleration: jnp.ndarray,
+    integral: Vec3,
+    velocity_sp: Vec3,
+    velocity: Vec3,
+    acceleration: Vec3,
     dt: float,
-) -> tuple[jnp.ndarray, jnp.ndarray]:
+) -> tuple[Vec3, Vec3]:
     """PositionControl::_velocityControl + _accelerationControl.
 
     Returns the thrust vector (world frame, normalised so that ``hover_thrust`` holds a hover)
     and the updated velocity integrator."""
-    p = jnp.array([px4.xy_vel_p, px4.xy_vel_p, px4.z_vel_p])
-    i = jnp.array([px4.xy_vel_i, px4.xy_vel_i, px4.z_vel_i])
-    d = jnp.array([px4.xy_vel_d, px4.xy_vel_d, px4.z_vel_d])
+    p = Vec3(px4.xy_vel_p, px4.xy_vel_p, px4.z_vel_p)
+    i = Vec3(px4.xy_vel_i, px4.xy_vel_i, px4.z_vel_i)
+    d = Vec3(px4.xy_vel_d, px4.xy_vel_d, px4.z_vel_d)
     error = velocity_sp - velocity
     acc_sp = p * error + integral - d * acceleration
 
     # _accelerationControl: tilt the thrust axis to produce the horizontal acceleration.
-    body_z = jnp.array([acc_sp[0], acc_sp[1], gravity])
+    body_z = Vec3(acc_sp.x, acc_sp.y, gravity)
     body_z = _limit_tilt(body_z / geometry.norm(body_z), px4.tilt_max)
-    collective = (acc_sp[2] + gravity) * (hover_thrust / gravity) / body_z[2]
+    collective = (acc_sp.z + gravity) * (hover_thrust / gravity) / body_z.z
     collective = jnp.maximum(collective, px4.thrust_min)
     thrust = body_z * collective
 
     # Integrator anti-windup in vertical direction.
-    z_saturated = ((thrust[2] <= px4.thrust_min) & (error[2] <= 0.0)) | (
-        (thrust[2] >= px4.thrust_max) & (error[2] >= 0.0)
+    z_saturated = ((thrust.z <= px4.thrust_min) & (error.z <= 0.0)) | (
+        (thrust.z >= px4.thrust_max) & (error.z >= 0.0)
     )
-    error = error.at[2].set(jnp.where(z_saturated, 0.0, error[2]))
+    error_z = jnp.where(z_saturated, 0.0, error.z)
 
     # Prioritise vertical control while keeping a horizontal margin (MPC_THR_XY_MARG).
-    xy = thrust[:2]
-    xy_norm = geometry.norm(xy)
+    xy_norm = geometry.norm(thrust[:2])
     allocated_xy = jnp.minimum(xy_norm, px4.thrust_xy_margin)
-    z = jnp.minimum(thrust[2], jnp.sqrt(px4.thrust_max**2 - allocated_xy**2))
+    z = jnp.minimum(thrust.z, jnp.sqrt(px4.thrust_max**2 - allocated_xy**2))
     xy_max = jnp.sqrt(jnp.maximum(px4.thrust_max**2 - z**2, 0.0))
-    xy = xy * jnp.minimum(1.0, xy_max / jnp.maximum(xy_norm, 1e-9))
-    thrust = jnp.concatenate([xy, z[None]])
+    xy_scale = jnp.minimum(1.0, xy_max / jnp.maximum(xy_norm, 1e-9))
+    thrust = Vec3(thrust.x * xy_scale, thrust.y * xy_scale, z)
 
     # Tracking anti-windup for the horizontal direction.
-    acc_xy_produced = xy * (gravity / hover_thrust)
+    acc_xy_produced = (thrust.x * (gravity / hover_thrust), thrust.y * (gravity / hover_thrust))
     acc_xy = acc_sp[:2]
-    acc_xy_limited = jnp.where(geometry.dot(acc_xy, acc_xy) > geometry.dot(acc_xy_produced, acc_xy_produced), acc_xy_produced, acc_xy)
-    error = jnp.concatenate([error[:2] - (2.0 / px4.xy_vel_p) * (acc_xy - acc_xy_limited), error[2:]])
+    produced_less = geometry.dot(acc_xy, acc_xy) > geometry.dot(acc_xy_produced, acc_xy_produced)
+    error_x, error_y = (
+        e - (2.0 / px4.xy_vel_p) * (a - jnp.where(produced_less, a_produced, a))
+        for e, a, a_produced in zip(error[:2], acc_xy, acc_xy_produced, strict=True)
+    )
 
-    integral = integral + error * i * dt
-    integral = integral.at[2].set(jnp.clip(integral[2], -gravity, gravity))
+    integral = integral + Vec3(error_x, error_y, error_z) * i * dt
+    integral = Vec3(integral.x, integral.y, jnp.clip(integral.z, -gravity, gravity))
     return thrust, integral
 
 
-def thrust_to_attitude(thrust: jnp.ndarray, yaw_sp: float = 0.0) -> tuple[jnp.ndarray, jnp.ndarray]:
+def thrust_to_attitude(thrust: Vec3, yaw_sp: float = 0.0) -> tuple[geometry.Quat, jnp.ndarray]:
     """ControlMath::thrustToAttitude: attitude setpoint quaternion whose body z axis points
     along the thrust vector with the given yaw, and the collective thrust (its norm)."""
     collective = geometry.norm(thrust)
     body_z = thrust / jnp.maximum(collective, 1e-9)
-    y_course = jnp.array([-jnp.sin(yaw_sp), jnp.cos(yaw_sp), 0.0])
-    body_x = jnp.cross(y_course, body_z)
+    y_course = Vec3(-jnp.sin(yaw_sp), jnp.cos(yaw_sp), 0.0)
+    body_x = geometry.cross(y_course, body_z)
     body_x = body_x / jnp.maximum(geometry.norm(body_x), 1e-9)
-    body_y = jnp.cross(body_z, body_x)
-    return geometry.from_matrix(jnp.stack([body_x, body_y, body_z], axis=1)), collective
+    body_y = geometry.cross(body_z, body_x)
+    return geometry.from_axes(body_x, body_y, body_z), collective
 
 
-def attitude_control(px4: PX4Params, attitude: jnp.ndarray, attitude_sp: jnp.ndarray) -> jnp.ndarray:
+def attitude_control(px4: PX4Params, attitude: geometry.Quat, attitude_sp: geometry.Quat) -> Vec3:
     """AttitudeControl::update: body-rate setpoint from the quaternion error, rate-limited."""
     error = geometry.multiply(geometry.conjugate(attitude), attitude_sp)
-    error = error * jnp.where(error[0] < 0, -1.0, 1.0)  # canonical: shortest rotation
-    rate_sp = 2.0 * error[1:] * jnp.asarray(px4.attitude_p)
-    limit = jnp.asarray(px4.rate_max)
-    return jnp.clip(rate_sp, -limit, limit)
+    sign = jnp.where(error.w < 0, -1.0, 1.0)  # canonical: shortest rotation
+    rate_sp = 2.0 * (error.vector * sign) * Vec3(*px4.attitude_p)
+    return Vec3(*(jnp.clip(r, -limit, limit) for r, limit in zip(rate_sp, px4.rate_max, strict=True)))
 
 
 def rate_control(
     px4: PX4Params,
-    integral: jnp.ndarray,
-    rate_sp: jnp.ndarray,
-    rates: jnp.ndarray,
-    angular_acceleration: jnp.ndarray,
+    integral: Vec3,
+    rate_sp: Vec3,
+    rates: Vec3,
+    angular_acceleration: Vec3,
     dt: float,
-) -> tuple[jnp.ndarray, jnp.ndarray]:
+) -> tuple[Vec3, Vec3]:
     """RateControl::update: PID on body rates (D on the measurement), normalised torque out."""
     error = rate_sp - rates
-    torque = jnp.asarray(px4.rate_p) * error + integral - jnp.asarray(px4.rate_d) * angular_acceleration
+    torque = Vec3(*px4.rate_p) * error + integral - Vec3(*px4.rate_d) * angular_acceleration
     # RateControl::updateIntegral: shrink the I gain for large errors, keep within the limit.
-    factor = jnp.maximum(0.0, 1.0 - (error / math.radians(400.0)) ** 2)
-    candidate = integral + factor * jnp.asarray(px4.rate_i) * error * dt
-    limit = jnp.asarray(px4.rate_int_lim)
-    integral = jnp.where(jnp.abs(candidate) < limit, candidate, integral)
+    factor = Vec3(*(jnp.maximum(0.0, 1.0 - (e / math.radians(400.0)) ** 2) for e in error))
+    candidate = integral + factor * Vec3(*px4.rate_i) * error * dt
+    integral = Vec3(
+        *(
+            jnp.where(jnp.abs(c) < limit, c, old)
+            for c, old, limit in zip(candidate, integral, px4.rate_int_lim, strict=True)
+        )
+    )
     return torque, integral
 
 
@@ -212,10 +228,10 @@ def mixer_matrix(iris: IrisParams) -> jnp.ndarray:
     return mix / jnp.array([roll_pitch_scale, roll_pitch_scale, yaw_scale, thrust_scale])
 
 
-def mix(mixer: jnp.ndarray, torque: jnp.ndarray, collective: jnp.ndarray) -> jnp.ndarray:
+def mix(mixer: jnp.ndarray, torque: Vec3, collective: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
     """Per-rotor normalised thrust commands in [0, 1]."""
-    axes = jnp.concatenate([torque, collective[None]])
-    return jnp.clip(geometry.dot(mixer, axes[None, :]), 0.0, 1.0)
+    axes = (*torque, collective)
+    return tuple(jnp.clip(geometry.dot(mixer[rotor], axes), 0.0, 1.0) for rotor in range(mixer.shape[-2]))
 
 
 def cascade(
@@ -223,24 +239,33 @@ def cascade(
     iris: IrisParams,
     mixer: jnp.ndarray,
     state: ControllerState,
-    velocity_sp: jnp.ndarray,
-    velocity: jnp.ndarray,
-    attitude: jnp.ndarray,
-    body_rates: jnp.ndarray,
+    velocity_sp,
+    velocity,
+    attitude,
+    body_rates,
     dt: float,
     armed: jnp.ndarray,
-) -> tuple[jnp.ndarray, ControllerState]:
+):
     """The whole cascade for one controller tick: per-rotor thrust commands in [0, 1] and the new
     controller state. ``mixer`` is ``mixer_matrix(iris)`` (computed once per control step).
-    Disarmed (``armed == 0``) the motors stop and the integrators stay at zero, as on PX4."""
+    Disarmed (``armed == 0``) the motors stop and the integrators stay at zero, as on PX4.
+
+    Takes arrays (``(4,)`` commands and an array ``ControllerState`` out) or ``geometry``
+    components (a tuple of four commands and a component ``ControllerState`` out)."""
+    as_arrays = not isinstance(velocity, Vec3)
+    state = state.components()
+    velocity, body_rates = Vec3.of(velocity), Vec3.of(body_rates)
     acceleration = (velocity - state.previous_velocity) / dt
     angular_acceleration = (body_rates - state.previous_rates) / dt
     thrust, vel_int = velocity_control(
         px4_params, iris.hover_thrust, iris.gravity, state.velocity_integral,
-        limit_velocity_setpoint(px4_params, velocity_sp), velocity, acceleration, dt,
+        limit_velocity_setpoint(px4_params, Vec3.of(velocity_sp)), velocity, acceleration, dt,
     )  # fmt: skip
     attitude_sp, collective = thrust_to_attitude(thrust)
-    rate_sp = attitude_control(px4_params, attitude, attitude_sp)
-    torque, rate_int = rate_control(px4_params, state.rate_integral, rate_sp, body_rates, angular_acceleration, dt)
-    commands = mix(mixer, torque, collective) * armed
-    return commands, ControllerState(vel_int * armed, rate_int * armed, velocity, body_rates)
+    rate_sp = attitude_control(px4_params, geometry.Quat.of(attitude), attitude_sp)
+    torque, rate_int = rate_control(
+        px4_params, state.rate_integral, rate_sp, body_rates, angular_acceleration, dt
+    )
+    commands = tuple(c * armed for c in mix(mixer, torque, collective))
+    controller = ControllerState(vel_int * armed, rate_int * armed, velocity, body_rates)
+    return (jnp.stack(commands), controller.arrays()) if as_arrays else (commands, controller)
