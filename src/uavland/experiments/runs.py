@@ -12,6 +12,7 @@ start positions shared by every algorithm and seed, so every run is judged on th
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import socket
 import time
@@ -19,6 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from uavland import baselines, evaluation
@@ -81,6 +83,8 @@ class RunResult:
     seeds_in_call: int = 1
     #: Where it ran ("host:pid"), to tell workers apart on a cluster.
     worker: str = ""
+    #: The full configuration it trained with (the agents' TrainConfig as a dict), to rerun it.
+    config: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -120,9 +124,9 @@ def _train_reference(policy: Callable, seeds, schedule: Schedule, options: dict)
         # A fixed policy scores the same at every evaluation: fly the evaluation once.
         once = {"episode": 0, **evaluation.summarize(fly(starts))}
         evals = [{**once, "episode": e} for e in schedule.eval_points()]
-        results.append(
-            RunResult("", seed, returns.tolist(), evals, time.perf_counter() - began, 1, _worker())
-        )
+        wall = time.perf_counter() - began
+        described = {"policy": getattr(policy, "__name__", repr(policy))}  # a function, or the PD's gains
+        results.append(RunResult("", seed, returns.tolist(), evals, wall, 1, _worker(), described))
     return results
 
 
@@ -135,8 +139,62 @@ def _zero(seeds, schedule, options):
     return _train_reference(baselines.zero_action, seeds, schedule, options)
 
 
+# --- the agents (uavland.agents): all seeds of a call in one jax.jit(jax.vmap(train)) ---------------
+
+#: The annealed-temperature SAC (the paper's suggested fix, section 4): the paper's SAC (sac-v)
+#: with alpha falling linearly to ANNEAL_ALPHA_END over the first ANNEAL_FRACTION of the run's
+#: updates, so that the last quarter (where stability is measured) explores least.
+ANNEAL_ALPHA_END = 0.02  # a tenth of sac-v's default alpha 0.2
+ANNEAL_FRACTION = 0.5
+
+
+def agent_config(algo: str, schedule: Schedule, options: dict[str, Any]):
+    """The agents' TrainConfig for ``algo`` under ``schedule``, with ``options`` (``"agent.key"``
+    or ``"task.key"`` or training keys, as ``uavland train --set``) applied."""
+    from uavland.agents import config as agents_config
+
+    base = "sac-v" if algo == "sac-anneal" else algo
+    values = agents_config.to_dict(agents_config.default_config(base))
+    values.update(episodes=schedule.episodes, eval_every=schedule.eval_every,
+                  eval_episodes=schedule.eval_episodes, eval_seed=schedule.eval_seed)  # fmt: skip
+    overrides = [f"{k}={json.dumps(v)}" for k, v in options.items()]
+    config = agents_config.from_dict(agents_config.apply_overrides(values, overrides))
+    if algo == "sac-anneal":
+        rounds = config.blocks * config.rounds_per_block - config.warmup_rounds
+        updates = rounds * config.task.max_steps * config.updates_per_step
+        anneal = {"alpha_end": ANNEAL_ALPHA_END, "alpha_decay_updates": int(ANNEAL_FRACTION * updates)}
+        anneal.update({k.split(".", 1)[1]: v for k, v in options.items() if k.startswith("agent.")})
+        config = dataclasses.replace(config, agent=dataclasses.replace(config.agent, **anneal))
+    return config
+
+
+def _train_agent(algo: str, seeds, schedule: Schedule, options: dict) -> list[RunResult]:
+    from uavland.agents import config as agents_config
+    from uavland.agents import fast
+    from uavland.agents import results as agent_logs
+
+    config = agent_config(algo, schedule, options)
+    keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seeds, dtype=jnp.uint32))
+    began = time.perf_counter()
+    out = jax.block_until_ready(jax.jit(jax.vmap(fast.make_train(config)))(keys))
+    wall = time.perf_counter() - began
+    results = []
+    for i, seed in enumerate(seeds):
+        logs = jax.tree.map(lambda x, i=i: np.asarray(x[i]), out.logs)
+        returns = [r["episode_return"] for r in agent_logs.episode_records(logs)]
+        evals = agent_logs.evaluation_records(logs, config.eval_every)
+        run_config = {**agents_config.to_dict(config), "seed": seed}
+        results.append(RunResult("", seed, returns, evals, wall, len(seeds), _worker(), run_config))
+    return results
+
+
+def _agent(algo: str) -> Callable[..., list[RunResult]]:
+    return lambda seeds, schedule, options: _train_agent(algo, seeds, schedule, options)
+
+
 #: Algorithm name -> trainer ``(seeds, schedule, options) -> list[RunResult]``. Learning agents first.
 ALGORITHMS: dict[str, Callable[..., list[RunResult]]] = {
+    **{name: _agent(name) for name in ("ddpg", "td3", "sac-v", "sac", "sac-anneal")},
     "pd": _pd,
     "zero": _zero,
 }

@@ -102,6 +102,10 @@ def execute(call: Call, schedule: Schedule, options: dict[str, Any]) -> list[dic
     return [r.to_dict() for r in train_seeds(call.algo, call.seeds, schedule, options)]
 
 
+#: Seconds between refreshes of the progress line while nothing finishes.
+PROGRESS_EVERY_S = 30.0
+
+
 class Progress:
     """One status line: runs done of all, what is running, elapsed and an estimate of time left
     (seconds per finished run so far, times the runs left, over the workers)."""
@@ -112,6 +116,7 @@ class Progress:
         self.start = time.perf_counter()
         self.finished_here = 0
         self.running: set[str] = set()
+        self.queued = 0
         self.tty = getattr(stream, "isatty", lambda: False)()
 
     def eta(self) -> float | None:
@@ -125,7 +130,9 @@ class Progress:
         left = "?" if eta is None else _clock(eta)
         running = ", ".join(sorted(self.running)) or "-"
         elapsed = _clock(time.perf_counter() - self.start)
-        return f"[{self.done}/{self.total} runs done] elapsed {elapsed}, left ~{left}; running: {running}"
+        queued = f"; {self.queued} call(s) queued" if self.queued else ""
+        head = f"[{self.done}/{self.total} runs done] elapsed {elapsed}, left ~{left}"
+        return f"{head}; running: {running}{queued}"
 
     def show(self, event: str = "") -> None:
         if event:
@@ -161,6 +168,10 @@ class InlineExecutor:
         return futures
 
     @staticmethod
+    def started(future) -> bool:
+        return True
+
+    @staticmethod
     def result(future):
         return future.result()
 
@@ -182,8 +193,12 @@ class LocalExecutor:
         return self.pool.submit(execute, call, schedule, options)
 
     def wait(self, futures):
-        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED, timeout=PROGRESS_EVERY_S)
         return done
+
+    @staticmethod
+    def started(future) -> bool:
+        return future.running() or future.done()
 
     @staticmethod
     def result(future):
@@ -218,8 +233,12 @@ class RayExecutor:
         return self.remote.remote(call, schedule, options)
 
     def wait(self, futures):
-        ready, _ = self.ray.wait(list(futures), num_returns=1)
+        ready, _ = self.ray.wait(list(futures), num_returns=1, timeout=PROGRESS_EVERY_S)
         return ready
+
+    @staticmethod
+    def started(ref) -> bool:
+        return True  # Ray does not say cheaply which tasks a worker has begun: all submitted ones
 
     def result(self, ref):
         return self.ray.get(ref)
@@ -268,16 +287,22 @@ def sweep(
 
     def submit(call: Call) -> None:
         pending[executor.submit(call, config.schedule, config.options.get(call.algo, {}))] = call
-        progress.running.add(call.label)
+
+    def show(event: str = "") -> None:
+        progress.running = {c.label for f, c in pending.items() if executor.started(f)}
+        progress.queued = len(pending) - len(progress.running)
+        progress.show(event)
 
     try:
         for call in calls:
             submit(call)
-        progress.show()
+        show()
         while pending:
-            for future in executor.wait(list(pending)):
+            ready = executor.wait(list(pending))
+            if not ready:  # nothing finished for a while: refresh the time line
+                show()
+            for future in ready:
                 call = pending.pop(future)
-                progress.running.discard(call.label)
                 try:
                     finished = executor.result(future)
                 except Exception as err:  # noqa: BLE001 - any failure of a run is reported, then retried
@@ -291,7 +316,7 @@ def sweep(
                     again = attempts[call] <= config.retries
                     what = "retrying" if again else "giving up"
                     error = failures[-1]["error"]
-                    progress.show(f"FAILED {call.label} (attempt {attempts[call]}): {error}; {what}")
+                    show(f"FAILED {call.label} (attempt {attempts[call]}): {error}; {what}")
                     if again:
                         executor.restart_if_broken()
                         submit(call)
@@ -304,7 +329,7 @@ def sweep(
                         on_finished(run)
                 progress.done += len(finished)
                 progress.finished_here += len(finished)
-                progress.show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
+                show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
     finally:
         executor.close()
         progress.close()
