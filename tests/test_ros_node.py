@@ -129,7 +129,11 @@ def test_realtime_topics_rates_and_offboard_handshake(ros_master):
 
 
 def run_episode(env, start, policy):
-    obs, _ = env.reset(options={"start": start})
+    """Fly one episode from ``start`` (a world position, or an int: the seed of a default start)."""
+    if isinstance(start, int):
+        obs, _ = env.reset(seed=start)
+    else:
+        obs, _ = env.reset(options={"start": start})
     out = [obs]
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
@@ -146,9 +150,9 @@ def test_lockstep_episodes_equal_embedded_backend(lockstep_sim):
     ros = LandingEnv(backend="ros", backend_options=dict(**LOCKSTEP, reset="teleport"))
     ref = LandingEnv(backend=EmbeddedBackend())
     pd = PDLandingController()
-    policies = [pd, lambda obs: np.array([0.7, -0.4], np.float32)]  # a landing, and a miss
+    policies = [pd, pd, lambda obs: np.array([0.7, -0.4], np.float32)]  # landings, and a miss
     try:
-        for start, policy in zip([[1.5, -2.0, 3.0], [-2.5, 1.0, 3.0]], policies, strict=True):
+        for start, policy in zip([[1.5, -2.0, 3.0], 7, [-2.5, 1.0, 3.0]], policies, strict=True):
             a, b = run_episode(ros, start, policy), run_episode(ref, start, policy)
             assert len(a) == len(b) > 10
             np.testing.assert_array_equal(a[0], b[0])
@@ -239,6 +243,23 @@ def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim, tmp
         assert bad.outcome.startswith("safety: policy output")
     finally:
         backend.close()
+
+
+def test_general_training_path_through_ros(lockstep_sim):
+    general = pytest.importorskip("uavland.agents.general")
+    from uavland.agents import config
+    from uavland.envs.gym_env import LandingEnv
+
+    train = config.default_config("td3", episodes=8, warmup_episodes=4, updates_per_step=1, buffer_size=2000)
+    env = LandingEnv(backend="ros", backend_options=LOCKSTEP)
+    try:
+        run = general.train_gym(env, train)
+        assert [e["episode"] for e in run.episodes] == list(range(1, 9))
+        assert all(1 <= e["length"] <= 40 and np.isfinite(e["episode_return"]) for e in run.episodes)
+        action = run.policy()(np.array([1.0, 0.0, 2.0, 0.0, 0.0, 0.0], np.float32))
+        assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
+    finally:
+        env.close()
 
 
 def test_vehicle_stops_then_restarts(ros_master):
