@@ -161,3 +161,46 @@ def test_bad_setpoints_are_rejected(fleet):
         fleet.step(np.zeros(3))
     with pytest.raises(ValueError, match="finite"):
         fleet.step(np.array([[np.nan, 0, 0]]))
+
+
+def test_transfer_evaluation_gives_the_embedded_measures_on_the_nominal_vehicle():
+    """evaluate_on_backend on MuJoCo and evaluation.rollout on the embedded simulator fly the same
+    episodes (the cross-check above), so the measures agree; randomised test conditions change
+    them, reproducibly from the key."""
+    import gymnasium as gym
+
+    import uavland  # noqa: F401
+    from uavland import baselines
+    from uavland.backends.mujoco.transfer import evaluate_on_backend
+    from uavland.task import randomization as dr
+
+    rng = np.random.default_rng(5)
+    starts = np.column_stack([rng.uniform(-3, 3, (6, 2)), np.full(6, 3.0)])
+    pd = baselines.PDLandingController()
+    env = gym.make("uavland/Landing-v0")  # the embedded simulator, step by step
+    reference = {"landed": [], "red_zone": [], "length": [], "distance_to_center": [], "return": []}
+    for start in starts:
+        obs, _ = env.reset(options={"start": start})
+        total, length, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(pd(obs))
+            total, length, done = total + reward, length + 1, terminated or truncated
+        for name in ("landed", "red_zone", "distance_to_center"):
+            reference[name].append(info[name])
+        reference["length"].append(length)
+        reference["return"].append(total)
+    fleet = MujocoFleet(4)  # 6 starts: one full chunk and one padded
+    transferred = evaluate_on_backend(pd, fleet, starts)
+    np.testing.assert_array_equal(transferred.landed, reference["landed"])
+    np.testing.assert_array_equal(transferred.red_zone, reference["red_zone"])
+    np.testing.assert_array_equal(transferred.length, reference["length"])
+    np.testing.assert_allclose(transferred.distance_to_center, reference["distance_to_center"], atol=1e-3)
+    np.testing.assert_allclose(transferred.episode_return, reference["return"], rtol=1e-3)
+
+    windy = dr.Randomization(mass=0.2, wind_force=1.5, position_noise=0.02)
+    a = evaluate_on_backend(pd, fleet, starts, randomization=windy, key=jax.random.PRNGKey(0))
+    b = evaluate_on_backend(pd, fleet, starts, randomization=windy, key=jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(a.distance_to_center, b.distance_to_center)
+    assert np.abs(a.distance_to_center - transferred.distance_to_center).max() > 1e-3
+    with pytest.raises(ValueError, match="pass key="):
+        evaluate_on_backend(pd, fleet, starts, randomization=windy)

@@ -32,6 +32,13 @@ def _flat(tree) -> jnp.ndarray:
     return ravel_pytree(tree)[0]
 
 
+@jax.jit
+@jax.vmap
+def _vehicle_rows(iris: IrisParams) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Each vehicle's facts as one flat row, and its mixer (``px4.mixer_matrix``)."""
+    return _flat(iris), px4.mixer_matrix(iris)
+
+
 def _controller_and_motors(px4_params: px4.PX4Params, dt: float, iris, mixer, controller, rotor_speeds,
                            velocity_sp, state, armed, external_force):  # fmt: skip
     """One physics step of flight controller and motors for a batch of vehicles: the world-frame
@@ -107,8 +114,8 @@ class MujocoFleet:
         for body, iris in zip(self.body_ids, irises, strict=True):
             self.model.body_mass[body] = float(iris.mass)
             self.model.body_inertia[body] = np.asarray(iris.inertia, np.float64)
-        self._iris = jnp.stack([_flat(jax.tree.map(jnp.float32, iris)) for iris in irises])
-        self._mixer = jnp.stack([px4.mixer_matrix(iris) for iris in irises])
+        stacked = jax.tree.map(lambda *leaves: jnp.asarray(leaves, jnp.float32), *irises)
+        self._iris, self._mixer = _vehicle_rows(stacked)
 
     def _compile_substep(self):
         """The per-physics-step controller and motors, compiled, with the PX4 gains and the step

@@ -149,3 +149,26 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         end["touchdown_speed"], end["distance_to_center"],
     )  # fmt: skip
     return jax.tree.map(lambda x: x[:k], episodes), np.stack(trajectory)[:, :k]
+
+
+def evaluate_on_mujoco(
+    policies: dict[str, Callable],
+    starts,
+    task: landing.LandingParams | None = None,
+    platform_collision: bool = False,
+    randomization: dr.Randomization | None = None,
+    seed: int = 0,
+    vehicles: int = 100,
+) -> dict[str, dict[str, float]]:
+    """``uavland eval --backend mujoco``: each policy's SPEC section 5 measures on MuJoCo, from the
+    same starts (flown ``vehicles`` at a time), under the same drawn conditions for every policy."""
+    from uavland.evaluation import summarize
+
+    task = task or landing.LandingParams()
+    starts = np.asarray(starts)
+    fleet = MujocoFleet(min(vehicles, len(starts)), task=task, platform_collision=platform_collision)
+    key = jax.random.PRNGKey(seed) if randomization is not None and randomization.enabled else None
+    return {
+        name: summarize(evaluate_on_backend(policy, fleet, starts, task, randomization, key))
+        for name, policy in policies.items()
+    }
