@@ -14,6 +14,7 @@ import sys
 #: Subcommand modules, in the order ``uavland --help`` lists them.
 COMMANDS = [
     "uavland.cli.task_commands",
+    "uavland.cli.agent_commands",
     "uavland.cli.compare_commands",
     "uavland.cli.ros_commands",
     "uavland.cli.render_commands",

@@ -1,0 +1,251 @@
+"""Every hyperparameter of the agents and of training, in typed frozen dataclasses.
+
+Defaults cite their source: SB3 = Stable-Baselines3 2.x defaults, CleanRL = its ``*_continuous_action``
+scripts, "measured" = changed after a measurement on the landing task (docs/agents.md, "Tuning").
+The paper (Jiang & Song) gives no hyperparameters. Configs are hashable: ``jax.jit`` takes them as
+static arguments, so two runs with equal configs share one compilation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uavland.task.landing import LandingParams
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """What every agent shares."""
+
+    #: Hidden layers of actor and critics (ReLU). SB3 and CleanRL use (256, 256); (64, 64) trains
+    #: the landing task as well and updates ~4x faster on 2 CPU cores (measured; SPEC section 4).
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    gamma: float = 0.99  #: discount (SB3, CleanRL)
+    tau: float = 0.005  #: soft-update rate of target networks, eqs. 8-9 (SB3, CleanRL)
+    batch_size: int = 256  #: SB3 SAC/TD3, CleanRL
+    actor_lr: float = 3e-4  #: Adam (SB3 SAC, CleanRL)
+    critic_lr: float = 1e-3  #: Adam. SB3 SAC 3e-4, SB3 TD3 1e-3; 1e-3 solves sooner here (measured)
+    #: Multiplies rewards before they enter the buffer. The landing task pays ~30 per step and
+    #: up to 200 at touchdown; 0.1 keeps Q near O(100) (measured: faster than 1.0 for SAC).
+    reward_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class DDPGConfig(AgentConfig):
+    #: Std of the Gaussian exploration noise added to the actor's action (SB3 action noise as
+    #: in its DDPG/TD3 examples, CleanRL ``exploration_noise``).
+    exploration_noise: float = 0.1
+
+
+@dataclass(frozen=True)
+class TD3Config(DDPGConfig):
+    policy_delay: int = 2  #: critic updates per actor and target update (SB3, CleanRL, Fujimoto 2018)
+    target_noise: float = 0.2  #: std of target policy smoothing noise (SB3 target_policy_noise)
+    target_noise_clip: float = 0.5  #: clip of that noise (SB3 target_noise_clip)
+
+
+@dataclass(frozen=True)
+class SACConfig(AgentConfig):
+    #: Learn the temperature to hold the policy's entropy at ``target_entropy`` (SB3 ent_coef="auto").
+    #: With ``learn_alpha=False`` alpha follows the schedule below instead.
+    learn_alpha: bool = True
+    alpha: float = 1.0  #: initial (learned) or starting (scheduled) alpha; SB3 "auto" starts at 1.0
+    #: Entropy target; None means -dim(A) (SB3, Haarnoja et al. 2018b).
+    target_entropy: float | None = None
+    alpha_lr: float = 3e-4  #: (SB3: the shared learning rate)
+    #: Fixed-alpha schedule (learn_alpha=False): linear from ``alpha`` to ``alpha_end`` over
+    #: ``alpha_decay_updates`` updates, then constant. None means constant alpha.
+    alpha_end: float | None = None
+    alpha_decay_updates: int = 0
+
+
+@dataclass(frozen=True)
+class SACVConfig(AgentConfig):
+    """SAC as the paper writes it: twin Q, a V network with a soft-updated target V, fixed alpha."""
+
+    alpha: float = (
+        0.2  #: entropy weight, eq. 14 (Haarnoja et al. 2018a used reward scaling instead; SB3 0.2 when fixed)
+    )
+    value_lr: float = 3e-4  #: Adam for V (Haarnoja et al. 2018a: 3e-4 for all networks)
+    #: Schedule of alpha (the paper's suggested annealing): linear to ``alpha_end`` over
+    #: ``alpha_decay_updates`` updates. None means constant.
+    alpha_end: float | None = None
+    alpha_decay_updates: int = 0
+
+
+AGENT_CONFIGS: dict[str, type[AgentConfig]] = {
+    "ddpg": DDPGConfig,
+    "td3": TD3Config,
+    "sac": SACConfig,
+    "sac-v": SACVConfig,
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run. The fast path flies ``num_envs`` vehicles side by side: a *round* is
+    ``num_envs`` episodes from fresh default starts, ``max_steps`` steps long (a vehicle that
+    touches down early waits for the round's end; its idle steps are not stored)."""
+
+    algo: str = "sac"
+    agent: AgentConfig = field(default_factory=SACConfig)
+    episodes: int = 200  #: training episodes in all (a multiple of ``eval_every``)
+    num_envs: int = (
+        4  #: vehicles per round (measured: fewer rounds of more vehicles learn slower per episode)
+    )
+    #: Episodes flown with uniform random actions before learning starts (SB3 learning_starts=100
+    #: steps is ~3 episodes here). A multiple of ``num_envs``.
+    warmup_episodes: int = 4
+    #: Gradient updates per environment step of a round (all vehicles step together), i.e. about
+    #: ``updates_per_step / num_envs`` updates per stored transition. SB3: 1 update per transition.
+    updates_per_step: int = 4
+    eval_every: int = 8  #: episodes between evaluations (SPEC section 5: a fixed schedule)
+    eval_episodes: int = 100  #: default starts per evaluation (SPEC section 5: >= 100)
+    eval_seed: int = (
+        0  #: key of the evaluation starts: every evaluation, seed and algorithm flies the same ones
+    )
+    buffer_size: int = 100_000  #: replay capacity, transitions (SB3 1e6; 100k holds > 2500 episodes here)
+    seed: int = 0
+    task: LandingParams = field(default_factory=LandingParams)
+
+    def __post_init__(self):
+        if self.algo not in AGENT_CONFIGS:
+            raise ValueError(f"algo must be one of {sorted(AGENT_CONFIGS)}, got {self.algo!r}")
+        if type(self.agent) is not AGENT_CONFIGS[self.algo]:
+            raise TypeError(
+                f"algo {self.algo!r} needs agent={AGENT_CONFIGS[self.algo].__name__}, "
+                f"got {type(self.agent).__name__}"
+            )
+        for name in (
+            "episodes",
+            "num_envs",
+            "updates_per_step",
+            "eval_every",
+            "eval_episodes",
+            "buffer_size",
+        ):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.warmup_episodes < 0 or self.warmup_episodes % self.num_envs:
+            raise ValueError(
+                f"warmup_episodes={self.warmup_episodes} must be a non-negative multiple of "
+                f"num_envs={self.num_envs}"
+            )
+        if self.eval_every % self.num_envs:
+            raise ValueError(f"eval_every={self.eval_every} must be a multiple of num_envs={self.num_envs}")
+        if self.episodes % self.eval_every:
+            lo = self.episodes // self.eval_every * self.eval_every
+            raise ValueError(
+                f"episodes={self.episodes} must be a multiple of eval_every={self.eval_every} "
+                f"(e.g. {max(lo, self.eval_every)} or {lo + self.eval_every})"
+            )
+
+    @property
+    def rounds_per_block(self) -> int:
+        return self.eval_every // self.num_envs
+
+    @property
+    def blocks(self) -> int:
+        return self.episodes // self.eval_every
+
+    @property
+    def warmup_rounds(self) -> int:
+        return self.warmup_episodes // self.num_envs
+
+
+def default_config(algo: str = "sac", **changes: Any) -> TrainConfig:
+    if algo not in AGENT_CONFIGS:
+        raise ValueError(f"algo must be one of {sorted(AGENT_CONFIGS)}, got {algo!r}")
+    return TrainConfig(algo=algo, agent=AGENT_CONFIGS[algo](), **changes)
+
+
+# ---- (de)serialisation: JSON/TOML files, "a.b=value" overrides -------------------------------------
+
+
+def to_dict(config: TrainConfig) -> dict[str, Any]:
+    def plain(x):
+        if dataclasses.is_dataclass(x):
+            return {f.name: plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
+        if isinstance(x, tuple):
+            return [plain(v) for v in x]
+        return x
+
+    return plain(config)
+
+
+def _build(cls, values: dict[str, Any], what: str):
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    wrong = sorted(set(values) - set(fields))
+    if wrong:
+        raise KeyError(f"unknown {what} key(s) {wrong}; valid keys: {sorted(fields)}")
+    defaults = cls()
+    out = {}
+    for name, value in values.items():
+        default = getattr(defaults, name)
+        if isinstance(default, tuple) or (name == "hidden_sizes"):
+            value = tuple(value)
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ValueError(f"{what}.{name} must be true or false, got {value!r}")
+        elif isinstance(default, int) and not isinstance(default, bool):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if not isinstance(value, int):
+                raise ValueError(f"{what}.{name} must be an integer, got {value!r}")
+        elif isinstance(default, float) and isinstance(value, int):
+            value = float(value)
+        out[name] = value
+    return cls(**out)
+
+
+def from_dict(values: dict[str, Any]) -> TrainConfig:
+    values = dict(values)
+    algo = values.pop("algo", "sac")
+    if algo not in AGENT_CONFIGS:
+        raise ValueError(f"algo must be one of {sorted(AGENT_CONFIGS)}, got {algo!r}")
+    agent = _build(AGENT_CONFIGS[algo], values.pop("agent", {}), f"agent ({algo})")
+    task = _build(LandingParams, values.pop("task", {}), "task")
+    valid = {f.name for f in dataclasses.fields(TrainConfig)} - {"algo", "agent", "task"}
+    wrong = sorted(set(values) - valid)
+    if wrong:
+        raise KeyError(
+            f"unknown training key(s) {wrong}; valid keys: {sorted(valid | {'algo', 'agent', 'task'})}"
+        )
+    rest = {k: int(v) for k, v in values.items()}
+    return TrainConfig(algo=algo, agent=agent, task=task, **rest)
+
+
+def load_file(path: str | Path) -> dict[str, Any]:
+    """A config file (``.json`` or ``.toml``) as a plain dict of the keys it sets."""
+    path = Path(path)
+    if path.suffix == ".toml":
+        return tomllib.loads(path.read_text())
+    if path.suffix == ".json":
+        return json.loads(path.read_text())
+    raise ValueError(f"config file must end in .json or .toml, got {str(path)!r}")
+
+
+def apply_overrides(values: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``section.key=value`` strings (value parsed as JSON, else kept as a string)."""
+    values = json.loads(json.dumps(values))
+    for item in overrides:
+        if "=" not in item:
+            raise ValueError(f"override must look like key=value or agent.key=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        *path, last = key.strip().split(".")
+        node = values
+        for part in path:
+            if part not in ("agent", "task"):
+                raise KeyError(f"override section must be 'agent' or 'task', got {part!r} in {item!r}")
+            node = node.setdefault(part, {})
+        node[last] = value
+    return values

@@ -1,0 +1,72 @@
+"""DDPG (Lillicrap et al. 2016), as in the paper's section 3.4, eqs. 5-9."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from uavland.agents import common, networks
+from uavland.agents.config import DDPGConfig
+from uavland.agents.replay import Batch
+from uavland.struct import pytree_dataclass
+
+GAUSSIAN_ACTOR = False
+
+
+@pytree_dataclass
+class State:
+    actor: list  # mu
+    actor_target: list  # mu'
+    critics: list  # Q, stacked (1, ...)
+    critics_target: list  # Q'
+    actor_opt: tuple
+    critic_opt: tuple
+    updates: jnp.ndarray  # () int32
+
+
+def init(config: DDPGConfig, key: jax.Array, obs_size: int, action_size: int) -> State:
+    ka, kc = jax.random.split(key)
+    actor = networks.actor_init(ka, obs_size, action_size, config.hidden_sizes, gaussian=False)
+    critics = networks.critics_init(kc, obs_size, action_size, config.hidden_sizes, n=1)
+    return State(
+        actor, actor, critics, critics,
+        common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),
+        jnp.zeros((), jnp.int32),
+    )  # fmt: skip
+
+
+def explore(config: DDPGConfig, state: State, obs: jnp.ndarray, key: jax.Array) -> jnp.ndarray:
+    action = networks.policy_action(state.actor, obs, gaussian=False)
+    return common.gaussian_noise(key, action, config.exploration_noise)
+
+
+def critic_loss(critics, state: State, config: DDPGConfig, batch: Batch):
+    # Eq. 6, with the discount and the (1 - terminated) mask the paper's notation leaves out.
+    next_action = networks.policy_action(state.actor_target, batch.next_obs, gaussian=False)
+    next_q = networks.q_values(state.critics_target, batch.next_obs, next_action)[0]
+    target = batch.reward + config.gamma * (1.0 - batch.terminated) * next_q
+    q = networks.q_values(critics, batch.obs, batch.action)[0]
+    return jnp.mean((q - jax.lax.stop_gradient(target)) ** 2), q
+
+
+def actor_loss(actor, critics, obs):
+    # Eq. 7: ascend grad_a Q(s, a)|a=mu(s) grad_theta mu(s), i.e. descend -Q(s, mu(s)).
+    return -jnp.mean(networks.q_values(critics, obs, networks.policy_action(actor, obs, gaussian=False))[0])
+
+
+def update(config: DDPGConfig, state: State, batch: Batch, key: jax.Array) -> tuple[State, dict]:
+    del key  # DDPG's update is deterministic
+    (c_loss, q), grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critics, state, config, batch)
+    critics, critic_opt = common.gradient_step(
+        common.adam(config.critic_lr), state.critics, state.critic_opt, grads
+    )
+    a_loss, grads = jax.value_and_grad(actor_loss)(state.actor, critics, batch.obs)
+    actor, actor_opt = common.gradient_step(common.adam(config.actor_lr), state.actor, state.actor_opt, grads)
+    state = State(
+        actor,
+        common.soft_update(state.actor_target, actor, config.tau),  # eq. 9
+        critics,
+        common.soft_update(state.critics_target, critics, config.tau),  # eq. 8
+        actor_opt, critic_opt, state.updates + 1,
+    )  # fmt: skip
+    return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}

@@ -1,0 +1,201 @@
+"""The fast training path: the whole loop on the embedded simulator as one compiled function.
+
+PureJaxRL's pattern with named functions: ``make_train(config)`` returns a pure
+``train(key) -> TrainOutput`` that ``jax.jit`` compiles whole (vectorised vehicles, replay buffer,
+updates, periodic evaluation) and ``jax.vmap`` runs over seeds::
+
+    train = make_train(default_config("sac", episodes=100))
+    out = jax.jit(jax.vmap(train))(jax.random.split(jax.random.PRNGKey(0), 4))  # 4 seeds at once
+
+The loop is made of *rounds* and *blocks*. A round flies ``num_envs`` vehicles side by side from
+fresh default starts for ``max_steps`` steps; a vehicle that touches down waits, its idle steps
+neither stored nor counted, so every round is exactly ``num_envs`` episodes and the schedule is
+static. A block is ``eval_every`` episodes of rounds followed by one evaluation
+(``uavland.evaluation.rollout`` from the same ``eval_episodes`` default starts each time). The CLI
+runs the same ``run_block`` one block at a time, to checkpoint and report between blocks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from uavland import evaluation
+from uavland.agents import algorithm, networks, replay
+from uavland.agents.config import TrainConfig
+from uavland.envs import functional
+from uavland.struct import pytree_dataclass
+from uavland.task import landing
+
+
+@pytree_dataclass
+class Carry:
+    """Everything a run needs to continue: what a checkpoint holds."""
+
+    agent: Any  # the algorithm's State
+    buffer: replay.Buffer
+    key: jax.Array  # (2,) uint32
+    rounds: jnp.ndarray  # () int32 rounds flown
+
+
+@pytree_dataclass
+class EpisodeLog:
+    """End-of-episode facts of training episodes (leading axes: blocks, rounds, vehicles)."""
+
+    episode_return: jnp.ndarray
+    length: jnp.ndarray
+    landed: jnp.ndarray
+    red_zone: jnp.ndarray
+    touchdown_speed: jnp.ndarray
+    distance_to_center: jnp.ndarray
+
+
+@pytree_dataclass
+class BlockLog:
+    episodes: EpisodeLog  # (rounds_per_block, num_envs)
+    metrics: dict  # name -> (rounds_per_block,) means over the round's updates (NaN before learning)
+    evaluation: evaluation.Episodes  # (eval_episodes,)
+
+
+@pytree_dataclass
+class TrainOutput:
+    carry: Carry
+    logs: BlockLog  # leading axis: blocks
+
+
+def env_params(config: TrainConfig) -> functional.EnvParams:
+    return functional.EnvParams(task=config.task)
+
+
+def evaluation_starts(config: TrainConfig) -> jnp.ndarray:
+    return evaluation.default_starts(
+        env_params(config), jax.random.PRNGKey(config.eval_seed), config.eval_episodes
+    )
+
+
+def init_carry(config: TrainConfig, key: jax.Array) -> Carry:
+    algo = algorithm(config.algo)
+    k_agent, key = jax.random.split(key)
+    agent = algo.init(config.agent, k_agent, landing.OBSERVATION_SIZE, landing.ACTION_SIZE)
+    buffer = replay.init(config.buffer_size, landing.OBSERVATION_SIZE, landing.ACTION_SIZE)
+    return Carry(agent, buffer, key, jnp.zeros((), jnp.int32))
+
+
+def policy_fn(config: TrainConfig, agent):
+    """The deterministic policy of ``agent`` as a JAX function of observations."""
+    gaussian = algorithm(config.algo).GAUSSIAN_ACTOR
+    return lambda obs: networks.policy_action(agent.actor, obs, gaussian)
+
+
+def gradient_updates(config: TrainConfig, agent, buffer: replay.Buffer, key: jax.Array):
+    """``updates_per_step`` gradient updates on fresh batches; metrics averaged over them."""
+    algo = algorithm(config.algo)
+
+    def one(agent, key):
+        k_batch, k_update = jax.random.split(key)
+        return algo.update(
+            config.agent, agent, replay.sample(buffer, k_batch, config.agent.batch_size), k_update
+        )
+
+    agent, metrics = jax.lax.scan(one, agent, jax.random.split(key, config.updates_per_step))
+    return agent, jax.tree.map(lambda m: jnp.nanmean(m), metrics)
+
+
+def run_round(config: TrainConfig, carry: Carry) -> tuple[Carry, tuple[EpisodeLog, dict]]:
+    """Fly ``num_envs`` episodes side by side, storing transitions and updating at every step."""
+    algo = algorithm(config.algo)
+    params = env_params(config)
+    n, a_size = config.num_envs, landing.ACTION_SIZE
+    key, k_reset, k_steps = jax.random.split(carry.key, 3)
+    states, obs = jax.vmap(functional.reset, in_axes=(None, 0))(params, jax.random.split(k_reset, n))
+    learning = carry.rounds >= config.warmup_rounds  # unbatched under vmap over seeds: a real cond
+    metric_shapes = jax.eval_shape(lambda: gradient_updates(config, carry.agent, carry.buffer, k_steps)[1])
+    no_metrics = jax.tree.map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), metric_shapes)
+
+    def step(c, key):
+        agent, buffer, states, obs, done, log = c
+        k_explore, k_random, k_update = jax.random.split(key, 3)
+        action = jnp.where(
+            learning,
+            algo.explore(config.agent, agent, obs, k_explore),
+            jax.random.uniform(k_random, (n, a_size), minval=-1.0, maxval=1.0),
+        )
+        states, next_obs, reward, terminated, truncated, info = jax.vmap(
+            functional.step, in_axes=(None, 0, 0)
+        )(params, states, action)
+        active = ~done
+        transition = replay.Batch(
+            obs, action, config.agent.reward_scale * reward, next_obs, terminated.astype(jnp.float32)
+        )
+        buffer = replay.add(buffer, transition, active)
+        agent, metrics = jax.lax.cond(
+            learning,
+            lambda: gradient_updates(config, agent, buffer, k_update),
+            lambda: (agent, no_metrics),
+        )
+        ending = active & (terminated | truncated)
+        log = EpisodeLog(
+            log.episode_return + jnp.where(active, reward, 0.0),
+            log.length + active.astype(jnp.int32),
+            jnp.where(ending, info["landed"], log.landed),
+            jnp.where(ending, info["red_zone"], log.red_zone),
+            jnp.where(ending, info["touchdown_speed"], log.touchdown_speed),
+            jnp.where(ending, info["distance_to_center"], log.distance_to_center),
+        )
+        return (agent, buffer, states, next_obs, done | terminated | truncated, log), metrics
+
+    zeros = jnp.zeros(n, jnp.float32)
+    log = EpisodeLog(zeros, jnp.zeros(n, jnp.int32), zeros > 0, zeros > 0, zeros, zeros)
+    c = (carry.agent, carry.buffer, states, obs, jnp.zeros(n, bool), log)
+    (agent, buffer, _, _, _, log), metrics = jax.lax.scan(
+        step, c, jax.random.split(k_steps, config.task.max_steps)
+    )
+    metrics = jax.tree.map(jnp.nanmean, metrics)
+    return Carry(agent, buffer, key, carry.rounds + 1), (log, metrics)
+
+
+def run_block(config: TrainConfig, carry: Carry) -> tuple[Carry, BlockLog]:
+    """``eval_every`` training episodes, then one evaluation of the deterministic policy."""
+    carry, (episodes, metrics) = jax.lax.scan(
+        lambda c, _: run_round(config, c), carry, None, length=config.rounds_per_block
+    )
+    evaluated = evaluation.rollout(
+        policy_fn(config, carry.agent), env_params(config), evaluation_starts(config)
+    )
+    return carry, BlockLog(episodes, metrics, evaluated)
+
+
+def make_train(config: TrainConfig):
+    """A pure ``train(key) -> TrainOutput``: ``config.blocks`` blocks, jit- and vmap-able."""
+
+    def train(key: jax.Array) -> TrainOutput:
+        carry, logs = jax.lax.scan(
+            lambda c, _: run_block(config, c), init_carry(config, key), None, length=config.blocks
+        )
+        return TrainOutput(carry, logs)
+
+    return train
+
+
+# ---- one compiled block at a time (the CLI, checkpoints) ------------------------------------------
+
+
+def compile_key(config: TrainConfig) -> TrainConfig:
+    """The config with the fields a block's code does not depend on set to fixed values, so runs
+    that differ only in seed or length share one compilation."""
+    return dataclasses.replace(config, seed=0, episodes=config.eval_every)
+
+
+_init_jit = jax.jit(init_carry, static_argnums=0)
+_block_jit = jax.jit(run_block, static_argnums=0)
+
+
+def init_compiled(config: TrainConfig, key: jax.Array) -> Carry:
+    return _init_jit(compile_key(config), key)
+
+
+def block_compiled(config: TrainConfig, carry: Carry) -> tuple[Carry, BlockLog]:
+    return _block_jit(compile_key(config), carry)

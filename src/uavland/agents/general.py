@@ -1,0 +1,111 @@
+"""The general training path: the same agents on any Gymnasium environment, step by step.
+
+For backends that cannot be compiled into a JAX loop (ROS/MAVROS, MuJoCo, a real vehicle, a
+user's own env). The algorithm code is the fast path's: ``init``, ``explore`` and the same
+``fast.gradient_updates`` (jitted once per config); only the environment loop is Python.
+
+Conventions: the action space must be a ``Box``; the agent acts in [-1, 1] and its actions are
+rescaled to ``[low, high]`` (the buffer stores the normalised action). Bootstrapping follows
+``terminated`` only: an episode cut by a ``TimeLimit`` (``truncated``) bootstraps from its real
+last observation. Per environment step the agent makes ``config.updates_per_step`` updates.
+The fast path's ``num_envs``, ``eval_*`` and ``task`` fields are not used here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from uavland.agents import algorithm, fast, networks, replay
+from uavland.agents.config import TrainConfig
+
+
+@dataclass
+class GymRun:
+    """The trained agent and one record per episode."""
+
+    config: TrainConfig
+    agent: Any
+    episodes: list[dict] = field(default_factory=list)
+    action_low: np.ndarray | None = None
+    action_high: np.ndarray | None = None
+
+    def policy(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The deterministic policy in the environment's action units (numpy in, numpy out)."""
+        act = jax.jit(partial(networks.policy_action, gaussian=algorithm(self.config.algo).GAUSSIAN_ACTOR))
+        low, high = self.action_low, self.action_high
+        return lambda obs: (
+            low + (np.asarray(act(self.agent.actor, jnp.asarray(obs, jnp.float32))) + 1) / 2 * (high - low)
+        )
+
+
+def _spaces(env: gym.Env) -> tuple[int, int, np.ndarray, np.ndarray]:
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(act_space, gym.spaces.Box) or len(act_space.shape) != 1:
+        raise ValueError(f"the agents need a 1-D Box action space, got {act_space}")
+    if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
+        raise ValueError(f"the agents need a 1-D Box observation space, got {obs_space}")
+    low, high = act_space.low.astype(np.float32), act_space.high.astype(np.float32)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        raise ValueError(f"the action space must be bounded, got low={low}, high={high}")
+    return obs_space.shape[0], act_space.shape[0], low, high
+
+
+def train_gym(env: gym.Env, config: TrainConfig, on_episode: Callable[[dict], None] | None = None) -> GymRun:
+    """Train ``config.algo`` on ``env`` for ``config.episodes`` episodes (the first
+    ``warmup_episodes`` with uniform random actions, no updates)."""
+    algo = algorithm(config.algo)
+    obs_size, action_size, low, high = _spaces(env)
+    key = jax.random.PRNGKey(config.seed)
+    k_agent, key = jax.random.split(key)
+    agent = algo.init(config.agent, k_agent, obs_size, action_size)
+    buffer = replay.init(config.buffer_size, obs_size, action_size)
+    explore = jax.jit(lambda agent, obs, key: algo.explore(config.agent, agent, obs[None], key)[0])
+    add = jax.jit(replay.add)
+    learn = jax.jit(partial(fast.gradient_updates, config))
+    run = GymRun(config, agent, action_low=low, action_high=high)
+
+    obs, _ = env.reset(seed=config.seed)
+    for episode in range(config.episodes):
+        warmup = episode < config.warmup_episodes
+        if episode:
+            obs, _ = env.reset()
+        total, length, done = 0.0, 0, False
+        while not done:
+            key, k_act, k_update = jax.random.split(key, 3)
+            if warmup:
+                action = np.asarray(jax.random.uniform(k_act, (action_size,), minval=-1.0, maxval=1.0))
+            else:
+                action = np.asarray(explore(agent, jnp.asarray(obs, jnp.float32), k_act))
+            env_action = low + (action + 1.0) / 2.0 * (high - low)
+            next_obs, reward, terminated, truncated, _ = env.step(env_action.astype(env.action_space.dtype))
+            transition = replay.Batch(
+                np.asarray(obs, np.float32)[None],
+                action[None],
+                np.float32([config.agent.reward_scale * reward]),
+                np.asarray(next_obs, np.float32)[None],
+                np.float32([terminated]),
+            )  # fmt: skip
+            buffer = add(buffer, transition, np.ones(1, bool))
+            if not warmup:
+                agent, _ = learn(agent, buffer, k_update)
+            obs, total, length = next_obs, total + float(reward), length + 1
+            done = terminated or truncated
+        record = {
+            "episode": episode + 1,
+            "episode_return": total,
+            "length": length,
+            "terminated": bool(terminated),
+        }
+        run.episodes.append(record)
+        if on_episode is not None:
+            on_episode(record)
+    run.agent = agent
+    return run

@@ -1,0 +1,173 @@
+"""A training run in a folder: the fast path one block at a time, with logs, checkpoints, resume.
+
+Folder layout (``DIR``)::
+
+    config.json        the TrainConfig (written once, read back by --resume)
+    checkpoint.npz     carry after the last finished block (agent, optimisers, replay, RNG key)
+    policy.npz         the deterministic actor for ``uavland.load_policy`` (numpy only)
+    episodes.jsonl     one line per training episode      (uavland.agents.logging)
+    evaluations.jsonl  one line per periodic evaluation
+    metrics.jsonl      update metrics per block
+    summary.json       episodes to solve, last evaluation, wall-clock
+    tb/                TensorBoard events (if tensorboardX is installed)
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from uavland import policy as deploy
+from uavland.agents import algorithm, checkpoint, fast, networks, results
+from uavland.agents.config import TrainConfig, from_dict, to_dict
+from uavland.agents.logging import RunLogger
+
+CONFIG = "config.json"
+CHECKPOINT = "checkpoint.npz"
+SUMMARY = "summary.json"
+
+
+def to_policy(config: TrainConfig, agent, episodes: int) -> deploy.Policy:
+    """The agent's deterministic actor as a numpy ``uavland.policy.Policy``."""
+    layers = [(np.asarray(layer["w"]), np.asarray(layer["b"])) for layer in agent.actor]
+    if algorithm(config.algo).GAUSSIAN_ACTOR:  # keep the mean head: the deterministic action
+        w, b = layers[-1]
+        half = b.shape[0] // 2
+        layers[-1] = (w[:, :half], b[:half])
+    meta = {
+        "format": deploy.FORMAT, "algo": config.algo, "activation": "relu", "output": "tanh",
+        "episodes": episodes,
+        "observation": "[px, py, pz, vx, vy, vz] relative to the platform's top centre (m, m/s)",
+        "action": "[ax, ay] in [-1, 1], times max_horizontal_speed m/s",
+        "max_horizontal_speed": config.task.max_horizontal_speed,
+    }  # fmt: skip
+    return deploy.Policy(layers, meta)
+
+
+def jax_policy(policy: deploy.Policy):
+    """The same actor as a JAX function (for ``uavland.evaluation.rollout``)."""
+    layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in policy.layers]
+    return lambda obs: jnp.tanh(networks.mlp_apply(layers, obs))
+
+
+def save_policy(directory: Path, policy: deploy.Policy) -> None:
+    checkpoint.atomic_write_bytes(
+        directory / deploy.FILENAME, checkpoint.npz_bytes(policy.arrays(), policy.meta)
+    )
+
+
+def read_config(directory: str | Path) -> TrainConfig:
+    path = Path(directory) / CONFIG
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"no {CONFIG} in {str(directory)!r}: is it a folder written by `uavland train`?"
+        )
+    return from_dict(json.loads(path.read_text()))
+
+
+def _check_same_run(saved: dict, config: TrainConfig, path: Path) -> None:
+    now = to_dict(config)
+    differ = sorted(k for k in set(saved) | set(now) if k != "episodes" and saved.get(k) != now.get(k))
+    if differ:
+        raise checkpoint.CheckpointError(
+            f"checkpoint {str(path)!r} was written by a different config: {differ} differ "
+            f"(checkpoint: { {k: saved.get(k) for k in differ} }, "
+            f"config.json: { {k: now.get(k) for k in differ} })"
+        )
+
+
+def train(
+    config: TrainConfig | None,
+    directory: str | Path,
+    resume: bool = False,
+    episodes: int | None = None,
+    progress: bool = True,
+    stop_after_blocks: int | None = None,
+) -> dict:
+    """Train into ``directory``; with ``resume`` continue the run there (``config`` ignored; a
+    larger ``episodes`` extends it). Returns the summary (also written to summary.json)."""
+    out = Path(directory)
+    start = time.perf_counter()
+    if resume:
+        config = read_config(out)
+        if episodes is not None:
+            config = from_dict({**to_dict(config), "episodes": episodes})
+    else:
+        if config is None:
+            raise ValueError("train() needs a config unless resume=True")
+        if (out / CHECKPOINT).exists() or (out / CONFIG).exists():
+            raise FileExistsError(
+                f"{str(out)!r} already holds a run: resume it (--resume) or pick a new --out"
+            )
+        out.mkdir(parents=True, exist_ok=True)
+        checkpoint.atomic_write_bytes(out / CONFIG, json.dumps(to_dict(config), indent=2).encode())
+
+    carry = fast.init_compiled(config, jax.random.PRNGKey(config.seed))
+    blocks_done, elapsed_before = 0, 0.0
+    if resume and (out / CHECKPOINT).exists():
+        carry, meta = checkpoint.load(out / CHECKPOINT, carry)
+        _check_same_run(meta["config"], config, out / CHECKPOINT)
+        blocks_done, elapsed_before = int(meta["blocks_done"]), float(meta.get("wall_clock_s", 0.0))
+    if blocks_done > config.blocks:
+        raise ValueError(
+            f"the run already has {blocks_done * config.eval_every} episodes, "
+            f"more than episodes={config.episodes}"
+        )
+
+    logger = RunLogger(out, keep_up_to_episode=blocks_done * config.eval_every)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=config.episodes, initial=blocks_done * config.eval_every, unit="ep", desc=config.algo
+        )
+    try:
+        for block in range(blocks_done, config.blocks):
+            carry, log = fast.block_compiled(config, carry)
+            episodes_rows = results.episode_records(log, first_episode=block * config.eval_every + 1)
+            eval_rows = results.evaluation_records([log], config.eval_every, first_block=block)
+            metrics = {
+                k: float(np.nanmean(v)) if np.any(np.isfinite(v)) else None for k, v in log.metrics.items()
+            }
+            logger.log(episodes_rows, eval_rows, [{"episode": (block + 1) * config.eval_every, **metrics}])
+            done = (block + 1) * config.eval_every
+            save_policy(out, to_policy(config, carry.agent, done))
+            meta = {"algo": config.algo, "config": to_dict(config), "blocks_done": block + 1,
+                    "episodes_done": done,
+                    "wall_clock_s": elapsed_before + time.perf_counter() - start}  # fmt: skip
+            checkpoint.save(out / CHECKPOINT, carry, meta)
+            if bar is not None:
+                e = eval_rows[0]
+                bar.set_postfix(
+                    ret=f"{np.mean([r['episode_return'] for r in episodes_rows]):.0f}",
+                    success=f"{e['success_rate']:.2f}", red=f"{e['red_zone_rate']:.2f}",
+                )  # fmt: skip
+                bar.update(config.eval_every)
+            if stop_after_blocks is not None and block + 1 - blocks_done >= stop_after_blocks:
+                break
+    finally:
+        logger.close()
+        if bar is not None:
+            bar.close()
+    return write_summary(out, config, elapsed_before + time.perf_counter() - start)
+
+
+def write_summary(directory: Path, config: TrainConfig, wall_clock_s: float) -> dict:
+    from uavland.agents.logging import EVALUATIONS, read_jsonl
+
+    evaluations = read_jsonl(directory / EVALUATIONS)
+    summary = {
+        "algo": config.algo, "seed": config.seed,
+        "episodes": evaluations[-1]["episode"] if evaluations else 0,
+        "episodes_to_solve": results.episodes_to_solve(evaluations),
+        "last_evaluation": evaluations[-1] if evaluations else None,
+        "wall_clock_s": wall_clock_s,
+    }  # fmt: skip
+    (directory / SUMMARY).write_text(json.dumps(summary, indent=2))
+    return summary

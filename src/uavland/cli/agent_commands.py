@@ -1,0 +1,185 @@
+"""``uavland train | eval | plot | export | demo``: train an agent, measure it, draw it, deploy it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+ALGOS = ("ddpg", "td3", "sac", "sac-v")
+EVAL_FILE = "eval.json"
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("train", help="train DDPG, TD3, SAC or SAC-V on the embedded simulator (fast path)")
+    p.add_argument(
+        "--algo", choices=ALGOS, default=None, help="algorithm (default sac, or the config file's)"
+    )
+    p.add_argument(
+        "--episodes", type=int, default=None, help="training episodes (a multiple of eval_every, default 8)"
+    )
+    p.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
+    p.add_argument(
+        "--out", type=Path, default=None, help="run folder to create (config, checkpoints, logs, policy)"
+    )
+    p.add_argument("--config", type=Path, default=None, help="a .json or .toml file of TrainConfig keys")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key: --set num_envs=8, --set agent.batch_size=128, --set task.descent_gain=1",
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="continue the run in DIR from its last checkpoint (--episodes may extend it)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_train)
+
+    p = sub.add_parser("eval", help="evaluate a trained run against the zero-action and PD baselines")
+    p.add_argument("dir", type=Path, help="run folder written by `uavland train`")
+    p.add_argument("--episodes", type=int, default=100, help="default starts to fly (default 100)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=1,
+        help="seed of the start positions (default 1; training evaluates on seed 0)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=run_eval)
+
+    p = sub.add_parser(
+        "plot", help="reward per episode (Figs. 5-7 style) and 3-D evaluation flights, PNG and SVG"
+    )
+    p.add_argument("dir", type=Path, help="run folder written by `uavland train`")
+    p.add_argument("--flights", type=int, default=8, help="evaluation flights to draw (default 8)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the flights' start positions")
+    p.set_defaults(func=run_plot)
+
+    p = sub.add_parser("export", help="write a trained actor as ONNX")
+    p.add_argument("dir", type=Path, help="run folder (or policy.npz) written by `uavland train`")
+    p.add_argument("--onnx", type=Path, required=True, metavar="FILE", help="ONNX file to write")
+    p.set_defaults(func=run_export)
+
+    p = sub.add_parser(
+        "demo", help="train SAC on the embedded simulator, evaluate it and plot it (one command)"
+    )
+    p.add_argument("--out", type=Path, required=True, help="run folder to create")
+    p.add_argument("--episodes", type=int, default=200, help="training episodes (default 200)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=run_demo)
+
+
+def build_config(args):
+    from uavland.agents import config as cfg
+
+    values = cfg.load_file(args.config) if args.config else {}
+    values = cfg.apply_overrides(values, args.overrides)
+    for key in ("algo", "episodes", "seed"):
+        if getattr(args, key) is not None:
+            values[key] = getattr(args, key)
+    if "episodes" not in values:
+        values["episodes"] = cfg.TrainConfig.episodes
+    return cfg.from_dict(values)
+
+
+def run_train(args) -> int:
+    from uavland.agents import run
+
+    if args.resume is not None:
+        if (
+            args.out is not None
+            or args.config is not None
+            or args.overrides
+            or args.algo
+            or args.seed is not None
+        ):
+            raise ValueError("--resume DIR takes its config from DIR/config.json; only --episodes may change")
+        summary = run.train(
+            None, args.resume, resume=True, episodes=args.episodes, progress=not args.no_progress
+        )
+    else:
+        if args.out is None:
+            raise ValueError("train needs --out DIR (or --resume DIR)")
+        summary = run.train(build_config(args), args.out, progress=not args.no_progress)
+    print(_summary_line(summary))
+    return 0
+
+
+def _summary_line(summary: dict) -> str:
+    last = summary["last_evaluation"] or {}
+    solved = summary["episodes_to_solve"]
+    return (
+        f"{summary['algo']}: {summary['episodes']} episodes in {summary['wall_clock_s']:.1f} s; "
+        f"solved (SPEC 5) after {solved if solved is not None else 'not yet'} episodes; last evaluation: "
+        f"success {last.get('success_rate', float('nan')):.2f}, "
+        f"red zone {last.get('red_zone_rate', float('nan')):.2f}"
+    )
+
+
+def evaluate_run(directory: Path, episodes: int, seed: int) -> dict[str, dict[str, float]]:
+    import jax
+
+    from uavland import baselines, evaluation, policy
+    from uavland.agents import fast, run
+
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    config = run.read_config(directory)
+    trained = policy.load_policy(directory)
+    params = fast.env_params(config)
+    starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), episodes)
+    policies = {
+        config.algo: run.jax_policy(trained),
+        "zero-action": baselines.zero_action,
+        "pd": baselines.PDLandingController(max_horizontal_speed=config.task.max_horizontal_speed),
+    }
+    return {
+        name: evaluation.summarize(evaluation.rollout(pol, params, starts)) for name, pol in policies.items()
+    }
+
+
+def run_eval(args) -> int:
+    from uavland import evaluation
+
+    results = evaluate_run(args.dir, args.episodes, args.seed)
+    (args.dir / EVAL_FILE).write_text(
+        json.dumps({"episodes": args.episodes, "seed": args.seed, "results": results}, indent=2)
+    )
+    print(json.dumps(results, indent=2) if args.json else evaluation.format_table(results))
+    return 0
+
+
+def run_plot(args) -> int:
+    from uavland.agents import plots
+
+    for path in plots.plot_run(args.dir, flights=args.flights, seed=args.seed):
+        print(path)
+    return 0
+
+
+def run_export(args) -> int:
+    from uavland import policy
+
+    policy.load_policy(args.dir).to_onnx(args.onnx)
+    print(args.onnx)
+    return 0
+
+
+def run_demo(args) -> int:
+    from uavland import evaluation
+    from uavland.agents import config as cfg
+    from uavland.agents import plots, run
+
+    summary = run.train(cfg.default_config("sac", episodes=args.episodes, seed=args.seed), args.out)
+    print(_summary_line(summary))
+    results = evaluate_run(args.out, 100, 1)
+    (args.out / EVAL_FILE).write_text(json.dumps({"episodes": 100, "seed": 1, "results": results}, indent=2))
+    print(evaluation.format_table(results))
+    for path in plots.plot_run(args.out, flights=8, seed=1):
+        print(path)
+    return 0

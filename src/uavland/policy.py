@@ -1,0 +1,105 @@
+"""A trained landing policy for deployment: numpy only (no JAX), so it runs on a companion computer.
+
+``load_policy(DIR)`` reads ``DIR/policy.npz`` (written by ``uavland train`` at every checkpoint)
+and returns a callable: one observation ``[px, py, pz, vx, vy, vz]`` (SPEC section 1: position and
+velocity relative to the centre of the platform's top surface, SI units, not normalised), or a
+batch of them (leading axis), to the action ``[ax, ay]`` in [-1, 1] (multiply by the task's
+``max_horizontal_speed`` for the velocity setpoint in m/s). The actor is the training actor's
+deterministic output: ReLU hidden layers, tanh of the last layer (for SAC, of the mean).
+
+The file is an ``.npz`` of ``layer{i}.w`` / ``layer{i}.b`` arrays and a ``__meta__`` JSON
+document as bytes, read with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "uavland-policy-1"
+FILENAME = "policy.npz"
+META_KEY = "__meta__"
+
+
+class Policy:
+    """The deterministic actor as numpy arithmetic: ``policy(obs) -> action`` (float32)."""
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], meta: dict):
+        self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32)) for w, b in layers]
+        self.meta = dict(meta)
+        self.obs_size = self.layers[0][0].shape[0]
+        self.action_size = self.layers[-1][0].shape[1]
+
+    def __call__(self, obs) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32)
+        if x.ndim not in (1, 2) or x.shape[-1] != self.obs_size:
+            raise ValueError(
+                f"observation must have shape ({self.obs_size},) or (n, {self.obs_size}), got {x.shape}"
+            )
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"observation must be finite, got {obs!r}")
+        for w, b in self.layers[:-1]:
+            x = np.maximum(x @ w + b, 0.0)
+        w, b = self.layers[-1]
+        return np.tanh(x @ w + b).astype(np.float32)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {}
+        for i, (w, b) in enumerate(self.layers):
+            out[f"layer{i}.w"], out[f"layer{i}.b"] = w, b
+        return out
+
+    def to_onnx(self, path: str | Path) -> None:
+        """Write the actor as an ONNX graph (input ``obs`` (n, 6), output ``action`` (n, 2))."""
+        import onnx
+        from onnx import TensorProto, helper, numpy_helper
+
+        nodes, weights, x = [], [], "obs"
+        for i, (w, b) in enumerate(self.layers):
+            weights += [numpy_helper.from_array(w, f"w{i}"), numpy_helper.from_array(b, f"b{i}")]
+            nodes += [
+                helper.make_node("MatMul", [x, f"w{i}"], [f"m{i}"]),
+                helper.make_node("Add", [f"m{i}", f"b{i}"], [f"z{i}"]),
+            ]
+            last = i == len(self.layers) - 1
+            x = "action" if last else f"h{i}"
+            nodes.append(helper.make_node("Tanh" if last else "Relu", [f"z{i}"], [x]))
+        graph = helper.make_graph(
+            nodes, "uavland_actor",
+            [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["n", self.obs_size])],
+            [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["n", self.action_size])],
+            weights,
+        )  # fmt: skip
+        model = helper.make_model(graph, producer_name="uavland", opset_imports=[helper.make_opsetid("", 13)])
+        model.ir_version = 8  # readable by onnxruntime >= 1.10
+        onnx.checker.check_model(model)
+        Path(path).write_bytes(model.SerializeToString())
+
+
+def load_policy(path: str | Path) -> Policy:
+    """The policy in a run folder (``DIR/policy.npz``) or in a ``policy.npz`` file."""
+    path = Path(path)
+    file = path / FILENAME if path.is_dir() else path
+    if not file.is_file():
+        raise FileNotFoundError(
+            f"no policy at {str(file)!r}: pass a folder written by `uavland train` or its {FILENAME}"
+        )
+    try:
+        with np.load(file, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+        meta = json.loads(arrays.pop(META_KEY).tobytes().decode())
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, UnicodeDecodeError) as err:
+        raise ValueError(
+            f"policy file {str(file)!r} is corrupt or not a uavland policy ({type(err).__name__}: {err})"
+        ) from err
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{str(file)!r} is not a {FORMAT} file (format {meta.get('format')!r})")
+    n = len(arrays) // 2
+    try:
+        layers = [(arrays[f"layer{i}.w"], arrays[f"layer{i}.b"]) for i in range(n)]
+    except KeyError as err:
+        raise ValueError(f"policy file {str(file)!r} lacks array {err.args[0]!r}") from err
+    return Policy(layers, meta)
