@@ -204,7 +204,8 @@ def test_figures_and_report_from_results(tmp_path):
     data = sweep.sweep(_config(algos=(FAKE, "pd")), tmp_path, workers=1)
     written = figures.write_all(results.runs_of(data), tmp_path)
     names = {p.name for p in written}
-    assert {f"reward_{FAKE}.png", "reward_all.svg", "eval_success.png"} <= names  # pd is a reference
+    expected = {f"reward_{sweep.safe_name(FAKE)}.png", "reward_all.svg", "eval_success.png"}
+    assert expected <= names  # and none for pd, a reference
     assert "reward_pd.png" not in names
     assert all(p.stat().st_size > 1000 for p in written)
     text = report.write(data, tmp_path, sorted(names)).read_text()

@@ -10,6 +10,7 @@ import numpy as np
 
 from uavland.experiments import stats
 from uavland.experiments.runs import REFERENCES, RunResult
+from uavland.experiments.sweep import safe_name
 from uavland.plotting import plt  # the package's Agg backend: files, never a window
 
 #: Episodes in the moving average drawn over the per-episode curve (the raw mean is drawn faintly).
@@ -50,7 +51,7 @@ def reward_figure(algo: str, runs: list[RunResult], out: Path, color="tab:blue")
     ax.set(xlabel="episode", ylabel="reward per episode", title=title)
     ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, out, f"reward_{algo}")
+    return _save(fig, out, f"reward_{safe_name(algo)}")
 
 
 def write_all(runs: list[RunResult], out: str | Path) -> list[Path]:
@@ -73,20 +74,20 @@ def write_all(runs: list[RunResult], out: str | Path) -> list[Path]:
     ax.grid(alpha=0.3)
     written += _save(fig, out, "reward_all")
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for algo, group in groups.items():
-        episodes = np.array([e["episode"] for e in group[0].evaluations])
-        success = np.array([[e["success_rate"] for e in r.evaluations] for r in group])
-        red = np.array([[e["red_zone_rate"] for e in r.evaluations] for r in group])
-        mean, low, high = stats.mean_band(success)
-        ax.plot(episodes, mean, color=colors[algo], lw=1.5, label=f"{algo} success")
-        ax.fill_between(episodes, low, high, color=colors[algo], alpha=0.2, lw=0)
-        ax.plot(episodes, red.mean(axis=0), color=colors[algo], lw=1, ls="--", label=f"{algo} red zone")
-    ax.axhline(stats.SOLVE_SUCCESS_RATE, color="gray", lw=0.8, ls=":")
-    ax.axhline(stats.SOLVE_RED_ZONE_RATE, color="gray", lw=0.8, ls=":")
-    ax.set(xlabel="training episode", ylabel="rate over evaluation episodes", ylim=(-0.02, 1.02),
-           title="Evaluation: success (solid, 95% band) and red zone (dashed); dotted: the solve thresholds")
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    panels = (("success_rate", "success", stats.SOLVE_SUCCESS_RATE),
+              ("red_zone_rate", "red zone", stats.SOLVE_RED_ZONE_RATE))  # fmt: skip
+    for ax, (key, name, threshold) in zip(axes, panels, strict=True):
+        for algo, group in groups.items():
+            episodes = np.array([e["episode"] for e in group[0].evaluations])
+            mean, low, high = stats.mean_band([[e[key] for e in r.evaluations] for r in group])
+            ax.plot(episodes, mean, color=colors[algo], lw=1.5, label=algo)
+            ax.fill_between(episodes, low, high, color=colors[algo], alpha=0.2, lw=0)
+        ax.axhline(threshold, color="gray", lw=0.8, ls=":")
+        ax.set(xlabel="training episode", ylim=(-0.02, 1.02),
+               title=f"Evaluation {name} rate (mean, 95% band; dotted: solve threshold)")  # fmt: skip
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("share of evaluation episodes")
+    axes[0].legend(fontsize=8)
     written += _save(fig, out, "eval_success")
     return written

@@ -21,7 +21,6 @@ import re
 import sys
 import time
 import traceback
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -168,10 +167,6 @@ class InlineExecutor:
         return futures
 
     @staticmethod
-    def started(future) -> bool:
-        return True
-
-    @staticmethod
     def result(future):
         return future.result()
 
@@ -195,10 +190,6 @@ class LocalExecutor:
     def wait(self, futures):
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED, timeout=PROGRESS_EVERY_S)
         return done
-
-    @staticmethod
-    def started(future) -> bool:
-        return future.running() or future.done()
 
     @staticmethod
     def result(future):
@@ -236,10 +227,6 @@ class RayExecutor:
         ready, _ = self.ray.wait(list(futures), num_returns=1, timeout=PROGRESS_EVERY_S)
         return ready
 
-    @staticmethod
-    def started(ref) -> bool:
-        return True  # Ray does not say cheaply which tasks a worker has begun: all submitted ones
-
     def result(self, ref):
         return self.ray.get(ref)
 
@@ -256,7 +243,6 @@ def sweep(
     workers: int | None = None,
     ray_address: str | None = None,
     resume: bool = False,
-    on_finished: Callable[[dict[str, Any]], None] | None = None,
     stream=None,
 ) -> dict[str, Any]:
     """Train every (algorithm, seed) of ``config`` not yet in ``out`` and write ``out/results.json``.
@@ -285,19 +271,22 @@ def sweep(
     attempts = {c: 0 for c in calls}
     pending: dict[Any, Call] = {}
 
-    def submit(call: Call) -> None:
-        pending[executor.submit(call, config.schedule, config.options.get(call.algo, {}))] = call
+    queue = list(calls)  # held here, not in the executor, so that "running" means running
+
+    def fill() -> None:
+        while queue and len(pending) < executor.workers:
+            call = queue.pop(0)
+            pending[executor.submit(call, config.schedule, config.options.get(call.algo, {}))] = call
 
     def show(event: str = "") -> None:
-        progress.running = {c.label for f, c in pending.items() if executor.started(f)}
-        progress.queued = len(pending) - len(progress.running)
+        progress.running = {c.label for c in pending.values()}
+        progress.queued = len(queue)
         progress.show(event)
 
     try:
-        for call in calls:
-            submit(call)
+        fill()
         show()
-        while pending:
+        while pending or queue:
             ready = executor.wait(list(pending))
             if not ready:  # nothing finished for a while: refresh the time line
                 show()
@@ -316,19 +305,19 @@ def sweep(
                     again = attempts[call] <= config.retries
                     what = "retrying" if again else "giving up"
                     error = failures[-1]["error"]
-                    show(f"FAILED {call.label} (attempt {attempts[call]}): {error}; {what}")
                     if again:
                         executor.restart_if_broken()
-                        submit(call)
+                        queue.insert(0, call)
+                    fill()
+                    show(f"FAILED {call.label} (attempt {attempts[call]}): {error}; {what}")
                     continue
                 for run in finished:
                     path = run_path(out, run["algo"], run["seed"])
                     path.parent.mkdir(parents=True, exist_ok=True)
                     results.write_json(path, run)
-                    if on_finished:
-                        on_finished(run)
                 progress.done += len(finished)
                 progress.finished_here += len(finished)
+                fill()
                 show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
     finally:
         executor.close()
