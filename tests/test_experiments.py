@@ -98,8 +98,7 @@ def test_bootstrap_leaves_out_missing_values_and_counts_them():
     assert empty["mean"] is None and empty["n"] == 0 and empty["n_total"] == 2
 
 
-def test_moving_average_and_band():
-    np.testing.assert_allclose(stats.moving_average([2, 4, 6, 8], 2), [2, 3, 5, 7])
+def test_mean_band_over_seeds():
     mean, low, high = stats.mean_band([[0, 1], [2, 3]])
     np.testing.assert_allclose(mean, [1, 2])
     assert np.all(low <= mean) and np.all(mean <= high)
@@ -271,3 +270,24 @@ def test_agent_seeds_train_in_one_call_on_the_schedule():
     assert len(a.episode_returns) == 8 and [e["episode"] for e in a.evaluations] == [4, 8]
     assert a.episode_returns != b.episode_returns  # the seeds are different runs
     assert set(results.EVAL_KEYS) <= set(a.evaluations[0])
+
+
+def test_grid_adds_one_variant_per_value_and_each_trains_with_its_options(tmp_path):
+    import argparse
+
+    from uavland.cli.compare_commands import add_parser, build_config
+
+    parser = argparse.ArgumentParser()
+    add_parser(parser.add_subparsers())
+    args = parser.parse_args([
+        "compare", "--algos", FAKE, "--episodes", "40", "--eval-every", "10", "--seeds", "2",
+        "--set", f"{FAKE}:never=false", "--grid", f"{FAKE}:solve_step=10,20",
+    ])  # fmt: skip
+    config = build_config(args)
+    variants = [f"{FAKE}@solve_step=10", f"{FAKE}@solve_step=20"]
+    assert config.algos == (FAKE, *variants)
+    assert config.options[variants[1]] == {"never": False, "solve_step": 20}
+    data = sweep.sweep(config, tmp_path, workers=1)
+    # seeds 0 and 1 solve after (s + 1) * solve_step episodes
+    assert data["summary"][variants[0]]["episodes_to_solve"]["mean"] == 15.0
+    assert data["summary"][variants[1]]["episodes_to_solve"]["mean"] == 30.0

@@ -40,10 +40,10 @@ def add_parser(sub) -> None:
 
 
 def _split_override(item: str, flag: str) -> tuple[str, str, str]:
-    algo, sep, rest = item.partition(":")
-    if not sep or "=" not in rest:
+    left, eq, value = item.partition("=")
+    algo, sep, key = left.rpartition(":")  # the last colon: ALGO may be package.module:function
+    if not (eq and sep and algo and key):
         raise ValueError(f"{flag} must look like ALGO:KEY=VALUE (e.g. sac:agent.alpha=0.1), got {item!r}")
-    key, _, value = rest.partition("=")
     return algo.strip(), key.strip(), value
 
 

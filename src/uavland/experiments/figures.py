@@ -8,13 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
+from uavland.agents import plots as agent_plots
 from uavland.experiments import stats
 from uavland.experiments.runs import REFERENCES, RunResult
 from uavland.experiments.sweep import safe_name
 from uavland.plotting import plt  # the package's Agg backend: files, never a window
 
-#: Episodes in the moving average drawn over the per-episode curve (the raw mean is drawn faintly).
-SMOOTHING = 20
+#: Episodes in the moving average over the per-episode curve (the raw mean is drawn faintly):
+#: the same window as ``uavland plot`` draws for one run.
+SMOOTHING = agent_plots.SMOOTHING_WINDOW
 
 
 def _by_algo(runs: list[RunResult]) -> dict[str, list[RunResult]]:
@@ -34,7 +36,7 @@ def _save(fig, out: Path, name: str) -> list[Path]:
 
 def _reward_band(ax, runs: list[RunResult], color, label: str, raw: bool) -> None:
     returns = np.array([r.episode_returns for r in runs], dtype=np.float64)
-    smooth = np.array([stats.moving_average(r, SMOOTHING) for r in returns])
+    smooth = np.array([agent_plots.smooth(r, SMOOTHING) for r in returns])
     mean, low, high = stats.mean_band(smooth)
     episodes = np.arange(1, returns.shape[1] + 1)
     if raw:

@@ -204,7 +204,9 @@ REFERENCES = ("pd", "zero")
 
 def resolve(algo: str) -> Callable[..., list[RunResult]]:
     """The trainer of ``algo``: a name in ``ALGORITHMS`` or ``"package.module:function"`` (a user's
-    own trainer with the same signature, importable on every worker)."""
+    own trainer with the same signature, importable on every worker). A variant of a sweep over
+    hyperparameters, ``"name@label"``, trains as ``name`` (its options tell it apart)."""
+    algo = algo.split("@", 1)[0]
     if algo in ALGORITHMS:
         return ALGORITHMS[algo]
     if ":" in algo:

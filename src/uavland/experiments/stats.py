@@ -14,9 +14,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-#: SPEC section 5: "solved" at the first periodic evaluation with >= 95% success AND >= 80% red zone,
-SOLVE_SUCCESS_RATE = 0.95
-SOLVE_RED_ZONE_RATE = 0.80
+from uavland.agents import results as agent_results
+
+#: SPEC section 5: "solved" at the first periodic evaluation with >= 95% success AND >= 80% red
+#: zone (the thresholds are the agents' own, defined once there) ...
+SOLVE_SUCCESS_RATE = agent_results.SOLVE_SUCCESS
+SOLVE_RED_ZONE_RATE = agent_results.SOLVE_RED_ZONE
 #: ... measured over at least this many evaluation episodes.
 MIN_EVAL_EPISODES = 100
 
@@ -105,14 +108,3 @@ def mean_band(curves: Sequence[Sequence[float]], confidence: float = CONFIDENCE,
     tail = (1.0 - confidence) / 2.0 * 100.0
     low, high = np.percentile(means, [tail, 100.0 - tail], axis=0)
     return data.mean(axis=0), low, high
-
-
-def moving_average(values: Sequence[float], window: int) -> np.ndarray:
-    """Trailing mean over ``window`` points (shorter at the start), to read noisy reward curves."""
-    if window < 1:
-        raise ValueError(f"window must be >= 1, got {window}")
-    x = np.asarray(values, dtype=np.float64)
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    idx = np.arange(1, x.size + 1)
-    start = np.maximum(0, idx - window)
-    return (c[idx] - c[start]) / (idx - start)
