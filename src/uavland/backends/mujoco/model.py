@@ -24,6 +24,12 @@ _HULL_HALF_SIZE = (0.12, 0.08, 0.03)  # m, the iris's central shell (about 0.24 
 _PROPELLER_RADIUS = 0.127  # m, the iris's 10-inch propellers
 _ARM_RADIUS = 0.012  # m
 _FOOT_RADIUS = 0.015  # m, the landing-gear feet (these collide)
+#: m: the feet end this much short of the task's gear height. On contact the flight controller
+#: still carries most of the weight (PX4's land detector, which would cut thrust, is not
+#: modelled), so the soft contact barely compresses, and a few degrees of tilt lift the body
+#: origin by millimetres: without this margin a vehicle standing on the platform could stay
+#: above the touchdown height. 5 mm covers tilts up to ~4 deg at the feet's 6.5 cm lever.
+FOOT_CLEARANCE = 0.005
 _PLATFORM_THICKNESS = 0.1  # m, SPEC section 1: a 4 m x 4 m x 0.1 m box
 _RED_THICKNESS = 0.002  # m, the red square drawn on the platform's top surface
 
@@ -55,9 +61,9 @@ def _vehicle(index: int, iris: IrisParams, gear_height: float) -> str:
             f'<geom name="{name}_rotor{i}" type="cylinder" pos="{_vec((x, y, z + 0.01))}" '
             f'size="{_PROPELLER_RADIUS} 0.003" rgba="{rgba}" {_NO_COLLISION}/>'
         )
-        # Feet under the arms' midpoints, their lowest point gear_height below the body origin,
-        # so a foot touches a surface exactly when the task calls it a touchdown.
-        foot = (x / 2, y / 2, -gear_height + _FOOT_RADIUS)
+        # Feet under the arms' midpoints, their lowest point just short of gear_height below the
+        # body origin, so standing on a surface is always a touchdown for the task.
+        foot = (x / 2, y / 2, -(gear_height - FOOT_CLEARANCE) + _FOOT_RADIUS)
         parts.append(
             f'<geom type="capsule" fromto="{_vec((x / 2, y / 2, 0))} {_vec(foot)}" size="0.006" '
             f'rgba="0.3 0.3 0.3 1" {_NO_COLLISION}/>'

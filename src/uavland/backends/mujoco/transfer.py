@@ -67,10 +67,13 @@ def evaluate_on_backend(
     randomization: dr.Randomization | None = None,
     key: jax.Array | None = None,
     record_trajectory: bool = False,
+    record_impact: bool = False,
     on_substep: Callable[[MujocoFleet], None] | None = None,
 ):
     """Fly one episode of ``policy`` from each world start (n, 3) and return ``Episodes``
-    (and the true observations, (steps + 1, n, 6), if ``record_trajectory``).
+    (and the true observations, (steps + 1, n, 6), if ``record_trajectory``; and each episode's
+    largest platform contact force in N, (n,), if ``record_impact``: ``MujocoFleet`` with
+    ``platform_collision``).
 
     ``policy`` maps a batch of observations (k, 6) to actions (k, 2) (numpy or JAX; actions are
     clipped to [-1, 1] as the task does). A ``MujocoFleet`` of any size flies the starts in
@@ -92,10 +95,15 @@ def evaluate_on_backend(
         _fly(policy, fleet, starts[i : i + fleet.n], keys[i : i + fleet.n], task, r, on_substep)
         for i in range(0, len(starts), fleet.n)
     ]
-    episodes = jax.tree.map(lambda *parts: np.concatenate(parts)[: len(starts)], *[c[0] for c in chunks])
+    if record_impact and not getattr(fleet, "platform_collision", False):
+        raise ValueError("record_impact needs a MujocoFleet with platform_collision=True")
+    episodes = jax.tree.map(lambda *parts: np.concatenate(parts), *[c[0] for c in chunks])
+    out = [episodes]
     if record_trajectory:
-        return episodes, np.concatenate([c[1] for c in chunks], axis=1)[:, : len(starts)]
-    return episodes
+        out.append(np.concatenate([c[1] for c in chunks], axis=1))
+    if record_impact:
+        out.append(np.concatenate([c[2] for c in chunks]))
+    return out[0] if len(out) == 1 else tuple(out)
 
 
 def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomization, on_substep=None):
@@ -120,6 +128,10 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
     done = np.zeros(n, bool)
     total = np.zeros(n)
     end: dict[str, np.ndarray] = {}
+    # The impact: the largest platform force up to one agent step after the episode's end (the
+    # feet touch just after the body crosses the touchdown height, see model.FOOT_CLEARANCE).
+    collision = getattr(fleet, "platform_collision", False)
+    impact, settled = np.zeros(n), np.zeros(n, bool)
     trajectory = [np.asarray(true_obs)]
     for _ in range(task.max_steps):
         action = jnp.clip(jnp.asarray(policy(np.asarray(seen)), jnp.float32).reshape(n, 2), -1.0, 1.0)
@@ -133,6 +145,9 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         else:
             fleet.step(setpoints, external_force=force, on_substep=on_substep)
         true_obs = f["observe"](*map(jnp.asarray, fleet.read()))
+        if collision:
+            impact = np.where(settled, impact, fleet.peak_platform_force)
+            settled = settled | done  # ended before this step: its window closes now
         state, reward, terminated, truncated, info = f["transition"](state, action, true_obs)
         info = {**jax.tree.map(np.asarray, info), "length": np.asarray(state.step)}
         for name, value in info.items():
@@ -141,14 +156,14 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         done = done | np.asarray(terminated) | np.asarray(truncated)
         seen = true_obs + noise  # what the agent sees next; the measures above use the truth
         trajectory.append(np.asarray(true_obs))
-        if done.all():
+        if done.all() and (settled.all() or not collision):
             break
     trajectory += [trajectory[-1]] * (task.max_steps + 1 - len(trajectory))  # hold after the end
     episodes = Episodes(
         total.astype(np.float32), end["length"], end["touchdown"], end["landed"], end["red_zone"],
         end["touchdown_speed"], end["distance_to_center"],
     )  # fmt: skip
-    return jax.tree.map(lambda x: x[:k], episodes), np.stack(trajectory)[:, :k]
+    return jax.tree.map(lambda x: x[:k], episodes), np.stack(trajectory)[:, :k], impact[:k]
 
 
 def evaluate_on_mujoco(
@@ -161,14 +176,22 @@ def evaluate_on_mujoco(
     vehicles: int = 100,
 ) -> dict[str, dict[str, float]]:
     """``uavland eval --backend mujoco``: each policy's SPEC section 5 measures on MuJoCo, from the
-    same starts (flown ``vehicles`` at a time), under the same drawn conditions for every policy."""
+    same starts (flown ``vehicles`` at a time), under the same drawn conditions for every policy.
+    With ``platform_collision`` also ``peak_platform_force``: the mean over landings of the
+    largest normal force of the platform on the feet (N; the weight is 15.2 N)."""
     from uavland.evaluation import summarize
 
     task = task or landing.LandingParams()
     starts = np.asarray(starts)
     fleet = MujocoFleet(min(vehicles, len(starts)), task=task, platform_collision=platform_collision)
     key = jax.random.PRNGKey(seed) if randomization is not None and randomization.enabled else None
-    return {
-        name: summarize(evaluate_on_backend(policy, fleet, starts, task, randomization, key))
-        for name, policy in policies.items()
-    }
+    results = {}
+    for name, policy in policies.items():
+        out = evaluate_on_backend(
+            policy, fleet, starts, task, randomization, key, record_impact=platform_collision
+        )
+        episodes, impact = out if platform_collision else (out, None)
+        results[name] = summarize(episodes)
+        if impact is not None:  # the landing's impact: a measure only a contact can give
+            results[name]["peak_platform_force"] = float(np.mean(impact[np.asarray(episodes.landed, bool)]))
+    return results
