@@ -291,3 +291,35 @@ def test_grid_adds_one_variant_per_value_and_each_trains_with_its_options(tmp_pa
     # seeds 0 and 1 solve after (s + 1) * solve_step episodes
     assert data["summary"][variants[0]]["episodes_to_solve"]["mean"] == 15.0
     assert data["summary"][variants[1]]["episodes_to_solve"]["mean"] == 30.0
+
+
+def _summary(solved, seeds, solve=None, stability=(10.0, 8.0, 12.0)):
+    ci = lambda m, lo, hi: {"mean": m, "ci_low": lo, "ci_high": hi, "n": seeds, "n_total": seeds}  # noqa: E731
+    never = {"mean": None, "ci_low": None, "ci_high": None, "n": 0, "n_total": seeds}
+    entry = {m: ci(1.0, 1.0, 1.0) for m in results.MEASURES}
+    entry.update(solved_seeds=solved, seeds=seeds, stability=ci(*stability),
+                 episodes_to_solve=ci(*solve) if solve else never)  # fmt: skip
+    return entry
+
+
+def test_report_verdicts_follow_the_numbers():
+    data = {
+        "config": {"algos": ["ddpg", "td3", "sac-v", "sac-anneal"], "seeds": [0, 1], "options": {},
+                   "schedule": {"episodes": 1200, "eval_every": 20, "eval_episodes": 100, "eval_seed": 0}},
+        "summary": {"ddpg": _summary(0, 2), "td3": _summary(2, 2, (400.0, 300.0, 500.0), (5.0, 4.0, 6.0)),
+                    "sac-v": _summary(2, 2, (300.0, 200.0, 400.0), (50.0, 40.0, 60.0)),
+                    "sac-anneal": _summary(2, 2, (300.0, 250.0, 350.0), (20.0, 15.0, 25.0))},
+        "runs": {}, "wall_clock_s": 60.0, "failures": [],
+    }  # fmt: skip
+    text = report.render(data, [])
+    assert "**Agree.** DDPG solved the task in none of 2 seeds" in text
+    assert "**Differ in timing.** td3 solved the task in 2 of 2 seeds, after 400 episodes" in text
+    assert "sooner than the paper's ~1200" in text
+    assert "**Agree.** sac-v solved" in text  # 200-400 holds the paper's ~300
+    assert "**Agree.** The paper's SAC (sac-v) is less stable late in training than TD3" in text
+    assert "**Agree.** sac-anneal" in text and "steadier than the paper's SAC" in text
+    data["summary"]["ddpg"] = _summary(1, 2, (600.0, 600.0, 600.0))
+    data["summary"]["sac-anneal"] = _summary(2, 2, (300.0, 250.0, 350.0), (45.0, 30.0, 70.0))
+    text = report.render(data, [])
+    assert "**Differ.** DDPG solved the task in 1 of 2 seeds" in text
+    assert "**Not confirmed.** sac-anneal" in text

@@ -109,6 +109,36 @@ def stability_sentence(summary: dict[str, Any]) -> str:
             "the paper found SAC less stable.")
 
 
+def time_sentence(data: dict[str, Any]) -> str:
+    """Our wall clock beside what the same training would take in the paper's real-time loop."""
+    from uavland.backends.embedded import SimParams
+    from uavland.task.landing import LandingParams
+
+    learners = [a for a in data["runs"] if a.split("@")[0] not in REFERENCES]
+    episodes = sum(len(r["episode_returns"]) for a in learners for r in data["runs"][a].values())
+    episode_s = LandingParams().max_steps * SimParams().control_dt
+    machine = data.get("machine", {})
+    where = (f" on {machine['executor']} workers ({machine['workers']}; the driver's machine has "
+             f"{machine['cpus']} cores)" if machine else "")
+    return (f"The sweep trained {episodes} episodes in all ({len(learners)} learning algorithm(s)) in "
+            f"{data['wall_clock_s'] / 60:.1f} min of wall clock{where}. The paper's "
+            f"Gazebo ran in real time at 10 Hz: up to {episode_s:.0f} s per episode, so the same training "
+            f"would have flown for up to {episodes * episode_s / 3600:.1f} h there, one run after another.")
+
+
+def configurations(data: dict[str, Any]) -> list[str]:
+    """Each algorithm's agent settings as the runs recorded them (seed 0's; seeds differ only in seed)."""
+    lines = ["## Configurations", "", "As recorded in results.json (`runs.<algo>.<seed>.config`):", ""]
+    for algo, seeds in data["runs"].items():
+        config = next(iter(seeds.values())).get("config") or {}
+        agent = config.get("agent", config)
+        train = {k: v for k, v in config.items() if k not in ("agent", "task", "seed", "algo")}
+        text = ", ".join(f"{k}={v}" for k, v in {**agent, **train}.items())
+        base = f" (as {config['algo']})" if config.get("algo") not in (None, algo) else ""
+        lines.append(f"- **{algo}**{base}: {text or 'no settings'}")
+    return lines
+
+
 def render(data: dict[str, Any], figures: list[str]) -> str:
     config, summary = data["config"], data["summary"]
     sched = config["schedule"]
@@ -147,7 +177,9 @@ def render(data: dict[str, Any], figures: list[str]) -> str:
     verdicts = [_verdict(a, summary[a], summary) for a in algos if a not in REFERENCES]
     verdicts.append(stability_sentence(summary))
     lines += [f"- {v}" for v in verdicts if v]
-    lines += ["", SIMULATOR_DIFFERENCES, "## Figures", ""]
+    lines += ["", "## Time", "", time_sentence(data), "", SIMULATOR_DIFFERENCES]
+    lines += configurations(data)
+    lines += ["", "## Figures", ""]
     lines += [f"![{Path(f).stem}]({f})" for f in figures if f.endswith(".png")]
     return "\n".join(lines) + "\n"
 

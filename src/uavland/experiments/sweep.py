@@ -330,6 +330,8 @@ def sweep(
     previous = results.load(earlier)["wall_clock_s"] if resume and earlier.exists() else 0.0
     data = results.build(runs, config.to_dict(), previous + wall, failures)
     data["complete"] = len(runs) == total
+    data["machine"] = {"executor": "ray" if ray_address else "local", "workers": executor.workers,
+                       "cpus": os.cpu_count()}  # fmt: skip
     results.write_json(out / "results.json", data)
     if not data["complete"]:
         missing = sorted({f"{a}/seed{s}" for a in config.algos for s in config.seeds} -
