@@ -50,6 +50,21 @@ def add_parser(sub) -> None:
         help="seed of the start positions (default 1; training evaluates on seed 0)",
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument(
+        "--backend",
+        choices=("embedded", "mujoco"),
+        default="embedded",
+        help="fly the evaluation on the embedded simulator (default) or on MuJoCo (transfer)",
+    )
+    p.add_argument(
+        "--platform-collision", action="store_true", help="MuJoCo: the platform is a contact surface"
+    )
+    p.add_argument(
+        "--randomization",
+        default=None,
+        metavar="PRESET",
+        help="MuJoCo: randomised test conditions (a uavland.task.randomization preset, e.g. robust)",
+    )
     p.set_defaults(func=run_eval)
 
     p = sub.add_parser(
@@ -121,7 +136,14 @@ def _summary_line(summary: dict) -> str:
     )
 
 
-def evaluate_run(directory: Path, episodes: int, seed: int) -> dict[str, dict[str, float]]:
+def evaluate_run(
+    directory: Path,
+    episodes: int,
+    seed: int,
+    backend: str = "embedded",
+    platform_collision: bool = False,
+    randomization: str | None = None,
+) -> dict[str, dict[str, float]]:
     import jax
 
     from uavland import baselines, evaluation, policy
@@ -138,6 +160,15 @@ def evaluate_run(directory: Path, episodes: int, seed: int) -> dict[str, dict[st
         "zero-action": baselines.zero_action,
         "pd": baselines.PDLandingController(max_horizontal_speed=config.task.max_horizontal_speed),
     }
+    if backend == "mujoco":  # transfer: the same policies and starts on MuJoCo (docs/mujoco.md)
+        from uavland.backends.mujoco.transfer import evaluate_on_mujoco
+        from uavland.task.randomization import from_options
+
+        policies[config.algo] = trained  # numpy: no JAX dispatch per step
+        conditions = from_options(randomization)
+        return evaluate_on_mujoco(policies, starts, config.task, platform_collision, conditions, seed)
+    if platform_collision or randomization is not None:
+        raise ValueError("--platform-collision and --randomization need --backend mujoco")
     return {
         name: evaluation.summarize(evaluation.rollout(pol, params, starts)) for name, pol in policies.items()
     }
@@ -146,8 +177,11 @@ def evaluate_run(directory: Path, episodes: int, seed: int) -> dict[str, dict[st
 def run_eval(args) -> int:
     from uavland import evaluation
 
-    results = evaluate_run(args.dir, args.episodes, args.seed)
-    (args.dir / EVAL_FILE).write_text(
+    results = evaluate_run(
+        args.dir, args.episodes, args.seed, args.backend, args.platform_collision, args.randomization
+    )
+    name = EVAL_FILE if args.backend == "embedded" else f"eval_{args.backend}.json"
+    (args.dir / name).write_text(
         json.dumps({"episodes": args.episodes, "seed": args.seed, "results": results}, indent=2)
     )
     print(json.dumps(results, indent=2) if args.json else evaluation.format_table(results))
