@@ -73,39 +73,46 @@ def train_gym(env: gym.Env, config: TrainConfig, on_episode: Callable[[dict], No
     run = GymRun(config, agent, action_low=low, action_high=high)
 
     obs, _ = env.reset(seed=config.seed)
-    for episode in range(config.episodes):
-        warmup = episode < config.warmup_episodes
-        if episode:
-            obs, _ = env.reset()
-        total, length, done = 0.0, 0, False
-        while not done:
-            key, k_act, k_update = jax.random.split(key, 3)
-            if warmup:
-                action = np.asarray(jax.random.uniform(k_act, (action_size,), minval=-1.0, maxval=1.0))
-            else:
-                action = np.asarray(explore(agent, jnp.asarray(obs, jnp.float32), k_act))
-            env_action = low + (action + 1.0) / 2.0 * (high - low)
-            next_obs, reward, terminated, truncated, _ = env.step(env_action.astype(env.action_space.dtype))
-            transition = replay.Batch(
-                np.asarray(obs, np.float32)[None],
-                action[None],
-                np.float32([config.agent.reward_scale * reward]),
-                np.asarray(next_obs, np.float32)[None],
-                np.float32([terminated]),
-            )  # fmt: skip
-            buffer = add(buffer, transition, np.ones(1, bool))
-            if not warmup:
-                agent, _ = learn(agent, buffer, k_update)
-            obs, total, length = next_obs, total + float(reward), length + 1
-            done = terminated or truncated
-        record = {
-            "episode": episode + 1,
-            "episode_return": total,
-            "length": length,
-            "terminated": bool(terminated),
-        }
-        run.episodes.append(record)
-        if on_episode is not None:
-            on_episode(record)
+    try:
+        for episode in range(config.episodes):
+            warmup = episode < config.warmup_episodes
+            if episode:
+                obs, _ = env.reset()
+            total, length, done = 0.0, 0, False
+            while not done:
+                key, k_act, k_update = jax.random.split(key, 3)
+                if warmup:
+                    action = np.asarray(jax.random.uniform(k_act, (action_size,), minval=-1.0, maxval=1.0))
+                else:
+                    action = np.asarray(explore(agent, jnp.asarray(obs, jnp.float32), k_act))
+                env_action = low + (action + 1.0) / 2.0 * (high - low)
+                next_obs, reward, terminated, truncated, _ = env.step(
+                    env_action.astype(env.action_space.dtype)
+                )
+                transition = replay.Batch(
+                    np.asarray(obs, np.float32)[None],
+                    action[None],
+                    np.float32([config.agent.reward_scale * reward]),
+                    np.asarray(next_obs, np.float32)[None],
+                    np.float32([terminated]),
+                )  # fmt: skip
+                buffer = add(buffer, transition, np.ones(1, bool))
+                if not warmup:
+                    agent, _ = learn(agent, buffer, k_update)
+                obs, total, length = next_obs, total + float(reward), length + 1
+                done = terminated or truncated
+            record = {
+                "episode": episode + 1,
+                "episode_return": total,
+                "length": length,
+                "terminated": bool(terminated),
+            }
+            run.episodes.append(record)
+            if on_episode is not None:
+                on_episode(record)
+    except BaseException as err:  # e.g. a ROS vehicle that stopped answering: keep what was learned
+        run.agent = agent
+        err.partial_run = run  # uavland.ros.training saves it as a checkpoint
+        raise
     run.agent = agent
     return run
