@@ -253,21 +253,51 @@ def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim, tmp
         backend.close()
 
 
-def test_general_training_path_through_ros(lockstep_sim):
-    general = pytest.importorskip("uavland.agents.general")
-    from uavland.agents import config
-    from uavland.envs.gym_env import LandingEnv
+def test_training_through_ros_then_vehicle_loss_saves_checkpoint(ros_master, tmp_path):
+    """`uavland ros train`: the agents' general path trains through ROS; when the vehicle stops
+    publishing, training saves its checkpoint and exits non-zero with the reason, in bounded time."""
+    pytest.importorskip("uavland.agents.general")
+    import queue
 
-    train = config.default_config("ddpg", episodes=8, warmup_episodes=4, updates_per_step=1, buffer_size=2000)
-    env = LandingEnv(backend="ros", backend_options=LOCKSTEP)
-    try:
-        run = general.train_gym(env, train)
-        assert [e["episode"] for e in run.episodes] == list(range(1, 9))
-        assert all(1 <= e["length"] <= 40 and np.isfinite(e["episode_return"]) for e in run.episodes)
-        action = run.policy()(np.array([1.0, 0.0, 2.0, 0.0, 0.0, 0.0], np.float32))
-        assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
-    finally:
-        env.close()
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "uavland.cli.main", "ros", "train", "--out", str(out),
+           "--namespace", "/uav3/mavros", "--clock", "lockstep", "--algo", "ddpg", "--episodes", "16",
+           "--set", "warmup_episodes=4", "--set", "updates_per_step=1", "--set", "buffer_size=2000",
+           "--backend-option", "timeout=3.0"]  # fmt: skip
+    env = {**os.environ, **ros_master.env, **child_jax_env(ros_master)}
+    with SimNodeProcess(ros_master, "/uav3/mavros", "lockstep") as sim:
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        lines: queue.Queue = queue.Queue()
+        threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
+        try:
+            episodes = []
+            deadline = time.monotonic() + 150
+            while len(episodes) < 6 and time.monotonic() < deadline:  # warm-up, then learning episodes
+                try:
+                    line = lines.get(timeout=1.0)
+                except queue.Empty:
+                    assert proc.poll() is None, proc.stderr.read()
+                    continue
+                if line.startswith("{"):
+                    episodes.append(json.loads(line))
+            assert len(episodes) == 6 and all(1 <= e["length"] <= 40 for e in episodes)
+            sim.kill()  # the vehicle stops publishing during training
+            t0 = time.monotonic()
+            rc = proc.wait(timeout=60)
+            assert time.monotonic() - t0 <= 15.0  # timeout (3 s) + saving, never a hang
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(10)
+    err = proc.stderr.read()
+    assert rc == 4, err
+    assert "stopped after" in err and "no /uav3/mavros/local_position/pose" in err
+    from uavland.policy import load_policy
+
+    action = load_policy(out)(np.array([1.0, 0.0, 2.0, 0.0, 0.0, 0.0], np.float32))
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
+    assert (out / "agent_checkpoint.npz").is_file()
+    assert len((out / "episodes.jsonl").read_text().splitlines()) >= 6
 
 
 def test_vehicle_stops_then_restarts(ros_master):

@@ -2,9 +2,13 @@
 
 - ``uavland ros sim-node``: the embedded simulator as a MAVROS-like ROS node.
 - ``uavland ros policy-node POLICY``: fly a policy against any MAVROS vehicle, in a safety envelope.
+- ``uavland ros train --out DIR``: train through ROS with the agents' general training path.
 """
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 
 def add_parser(sub) -> None:
@@ -92,6 +96,19 @@ def add_parser(sub) -> None:
     pol.add_argument("--episodes", type=int, default=1, help="landings to fly (default 1)")
     pol.set_defaults(func=run_policy_node)
 
+    tr = ros.add_parser("train", help="train an agent through ROS (the agents' general training path)")
+    _common(tr)
+    tr.add_argument("--out", type=Path, required=True, help="run folder to create")
+    tr.add_argument("--algo", choices=("ddpg", "td3", "sac", "sac-v"), default=None, help="default sac")
+    tr.add_argument("--episodes", type=int, default=None, help="training episodes (a multiple of eval_every)")
+    tr.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
+    tr.add_argument("--config", type=Path, default=None, help="a .json or .toml file of TrainConfig keys")
+    tr.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a TrainConfig key, as for `uavland train`")  # fmt: skip
+    tr.add_argument("--backend-option", dest="backend_options", action="append", default=[],
+                    metavar="KEY=VALUE", help="a RosBackend option (docs/ros.md): timeout=5")  # fmt: skip
+    tr.set_defaults(func=run_train)
+
 
 def _common(p) -> None:
     p.add_argument("--namespace", default="/mavros", help="MAVROS namespace (default /mavros)")
@@ -115,6 +132,22 @@ def run_sim_node(args) -> int:
         args.offboard_loss_timeout,
         publish_clock=not args.no_clock_topic,
     )
+
+
+def run_train(args) -> int:
+    from uavland.cli.agent_commands import build_config
+    from uavland.ros import training
+
+    options = {"namespace": args.namespace, "clock": args.clock}
+    for item in args.backend_options:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--backend-option must be KEY=VALUE, got {item!r}")
+        try:  # numbers, lists, true/false as JSON; anything else (a name, a namespace) as text
+            options[key] = json.loads(value)
+        except json.JSONDecodeError:
+            options[key] = value
+    return training.train(build_config(args), args.out, options)
 
 
 def run_policy_node(args) -> int:
