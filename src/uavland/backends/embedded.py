@@ -164,7 +164,10 @@ def control_step(
     feed-forward added to PX4's position P controller, re-evaluated at every physics step
     (PX4's offboard position mode). ``armed=False`` stops the motors. ``external_force``
     (world frame, N; default none) is held on the body for the whole step (wind)."""
-    mixer = px4.mixer_matrix(params.iris)
+    # With concrete parameters (a step compiled for fixed SimParams) the mixer's pseudo-inverse
+    # is computed once while tracing and becomes a constant; with traced ones it is computed here.
+    with jax.ensure_compile_time_eval():
+        mixer = px4.mixer_matrix(params.iris)
     velocity_sp = Vec3.of(jnp.asarray(velocity_sp, dtype=jnp.float32))
     armed = jnp.asarray(armed, dtype=jnp.float32)
     force = (

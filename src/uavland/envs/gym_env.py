@@ -8,6 +8,7 @@ task with the same ``uavland.task.landing`` functions.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -21,8 +22,56 @@ from uavland.struct import from_mapping
 from uavland.task import landing
 from uavland.task import randomization as dr
 
-_reset_to = jax.jit(functional.reset_to)
-_step = jax.jit(functional.step)
+
+def compiled_for_params(fn):
+    """``fn(params, *args)`` compiled once per distinct (hashable) ``params``, which it holds
+    as constants: XLA then folds everything that depends only on them (the mixer, the motor
+    lags' decay factors, the gains), which halves the cost of one agent step
+    (docs/performance.md). Params holding arrays (unhashable) fall back to ``jax.jit(fn)``."""
+    generic = jax.jit(fn)
+
+    @functools.lru_cache(maxsize=32)
+    def specialised(params):
+        return jax.jit(functools.partial(fn, params))
+
+    last = [None, None]  # (params, compiled): skips hashing the params on every step
+
+    def call(params, *args):
+        if params is not last[0]:
+            try:
+                last[:] = [params, specialised(params)]
+            except TypeError:
+                return generic(params, *args)
+        return last[1](*args)
+
+    return call
+
+
+def _step_packed(params: functional.EnvParams, state: functional.EnvState, action: jnp.ndarray):
+    """``functional.step`` with everything the agent gets in one float32 vector, so that a step
+    costs one host transfer instead of one per array: [obs, reward, terminated, truncated, info
+    values in sorted key order] (``_unpack`` reads it back)."""
+    state, obs, reward, terminated, truncated, info = functional.step(params, state, action)
+    values = [obs, reward, terminated, truncated, *(info[key] for key in sorted(info))]
+    return state, jnp.concatenate([jnp.ravel(v).astype(jnp.float32) for v in values])
+
+
+def _info_layout(params, state, action) -> tuple[tuple[str, type], ...]:
+    """(key, Python type) of each info value of ``functional.step``, from its traced shapes."""
+    info = jax.eval_shape(functional.step, params, state, action)[-1]
+    kinds = {"b": bool, "i": int, "u": int}
+    return tuple((key, kinds.get(np.dtype(info[key].dtype).kind, float)) for key in sorted(info))
+
+
+def _unpack(packed: np.ndarray, layout: tuple[tuple[str, type], ...]):
+    n = landing.OBSERVATION_SIZE
+    rest = packed[n:].tolist()
+    info = {key: kind(value) for (key, kind), value in zip(layout, rest[3:], strict=True)}
+    return packed[:n], rest[0], bool(rest[1]), bool(rest[2]), info
+
+
+_reset_to = compiled_for_params(functional.reset_to)
+_step = compiled_for_params(_step_packed)
 _sample_start = jax.jit(landing.sample_start)
 _observe = jax.jit(landing.observe)
 _start_task = jax.jit(landing.start)
@@ -121,6 +170,7 @@ class LandingEnv(gym.Env):
         self.backend = _make_backend(backend, backend_options or {})
         self._key = jax.random.PRNGKey(0)
         self._state = None
+        self._info_layout = None  # set at the first embedded step (_info_layout)
         self._trajectory: list[np.ndarray] = []
 
     @property
@@ -158,7 +208,12 @@ class LandingEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = check_action(action)
         if self.backend is None:
-            self._state, *out = _step(self.params, self._state, a)
+            if self._info_layout is None:
+                self._info_layout = _info_layout(self.params, self._state, a)
+            self._state, packed = _step(self.params, self._state, a)
+            obs, reward, terminated, truncated, info = _unpack(np.asarray(packed), self._info_layout)
+            self._trajectory.append(obs)
+            return obs, reward, terminated, truncated, info
         else:
             task_state, obs = self._state
             self.backend.step(np.asarray(_setpoint(self.task, obs, a)))

@@ -12,7 +12,6 @@ starts from its own key, split from the seed given to ``reset``.
 
 from __future__ import annotations
 
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -20,7 +19,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from uavland.envs import functional
-from uavland.envs.gym_env import action_space, check_action, observation_space, task_params
+from uavland.envs.gym_env import (
+    action_space,
+    check_action,
+    compiled_for_params,
+    observation_space,
+    task_params,
+)
 from uavland.task import landing
 
 
@@ -28,8 +33,7 @@ def _select(flag, new, old):
     return jax.tree.map(lambda n, o: jnp.where(flag, n, o), new, old)
 
 
-@jax.jit
-def _reset(params, keys, starts):
+def _reset_all(params, keys, starts):
     next_keys, keys = jax.vmap(jax.random.split, out_axes=1)(keys)
     default = jax.vmap(lambda k: landing.sample_start(params.task, k))(keys)
     starts = jnp.where(jnp.isnan(starts), default, starts)
@@ -37,8 +41,7 @@ def _reset(params, keys, starts):
     return states, obs, next_keys
 
 
-@jax.jit
-def _step(params, states, needs_reset, keys, actions):
+def _step_all(params, states, needs_reset, keys, actions):
     def one(state, reset_flag, key, action):
         next_key, key = jax.random.split(key)
         stepped, obs, reward, terminated, truncated, info = functional.step(params, state, action)
@@ -52,6 +55,10 @@ def _step(params, states, needs_reset, keys, actions):
         return state, obs, reward, terminated, truncated, info, jnp.where(reset_flag, next_key, key)
 
     return jax.vmap(one)(states, needs_reset, keys, actions)
+
+
+_reset = compiled_for_params(_reset_all)
+_step = compiled_for_params(_step_all)
 
 
 class LandingVectorEnv(VectorEnv):
