@@ -372,12 +372,26 @@ class RosBackend:
 
     # -- reset ---------------------------------------------------------------------------------
     def _call(self, service: str, srv_class, request: dict):
+        """One service call, bounded by ``timeout`` (rospy's own calls can block forever on a vehicle
+        that accepted the connection and then froze, so the call runs in a daemon thread)."""
         name = topics.name(self.ns, service) if not service.startswith("/") else service
-        try:
-            self.rospy.wait_for_service(name, timeout=self.timeout)
-            return self.rospy.ServiceProxy(name, srv_class)(**request)
-        except (self.rospy.ROSException, self.rospy.ServiceException) as err:
-            raise BackendError(f"service {name} did not answer within {self.timeout:g} s: {err}") from err
+        outcome: list = []
+
+        def call() -> None:
+            try:
+                self.rospy.wait_for_service(name, timeout=self.timeout)
+                outcome.append(self.rospy.ServiceProxy(name, srv_class)(**request))
+            except Exception as err:  # noqa: BLE001 (reported below, in the caller's thread)
+                outcome.append(err)
+
+        worker = threading.Thread(target=call, name=f"uavland-call{name}", daemon=True)
+        worker.start()
+        worker.join(2 * self.timeout)  # finding the service, then the call itself
+        if not outcome:
+            raise BackendError(f"service {name} did not answer within {2 * self.timeout:g} s")
+        if isinstance(outcome[0], Exception):
+            raise BackendError(f"service {name} failed: {outcome[0]}") from outcome[0]
+        return outcome[0]
 
     def _call_until(self, service: str, srv_class, request: dict, done, what: str, between=None) -> None:
         """Call a service until the vehicle's state shows ``done``: PX4 may refuse or lag a request."""
