@@ -131,6 +131,7 @@ def test_platform_collision_makes_touchdown_a_contact():
         position, velocity = backend.read()
         resting[collision] = (position[2], backend.peak_platform_force)
         assert np.abs(velocity).max() < 0.05
+        assert backend.fleet.platform_contact[0] == collision  # standing on it during the last step
     # Without collision it falls through the platform to the ground, feet on the ground.
     assert resting[False][0] == pytest.approx(task.gear_height, abs=0.01)
     assert resting[False][1] == 0.0

@@ -107,7 +107,14 @@ ROBUST = Randomization(
     position_noise=0.02, velocity_noise=0.05, wind_force=1.5, gust_force=0.5, gust_time=1.0,
 )  # fmt: skip
 
-PRESETS = {"off": OFF, "robust": ROBUST}
+#: Test conditions beyond the training ranges (docs/mujoco.md, "Transfer"): 1.5x ROBUST's vehicle
+#: ranges (+-30 % mass, ...), 2.5x its sensor noise, twice its wind and gusts. Not for training.
+HARSH = Randomization(
+    mass=0.3, motor_constant=0.225, motor_time_constant=0.45, rotor_drag=0.75,
+    position_noise=0.05, velocity_noise=0.125, wind_force=3.0, gust_force=1.0, gust_time=1.0,
+)  # fmt: skip
+
+PRESETS = {"off": OFF, "robust": ROBUST, "harsh": HARSH}
 
 
 def from_options(value: Randomization | dict | str | None) -> Randomization:

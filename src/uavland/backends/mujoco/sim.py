@@ -163,6 +163,8 @@ class MujocoFleet:
         self.time = 0.0
         #: Largest normal force between each vehicle's feet and the platform since reset, N.
         self.peak_platform_force = np.zeros(self.n)
+        #: Whether each vehicle's feet touched the platform during the last ``step``.
+        self.platform_contact = np.zeros(self.n, bool)
 
     def step(
         self,
@@ -179,6 +181,7 @@ class MujocoFleet:
         if external_force is not None:
             force = jnp.asarray(self._check(external_force, "external_force"), jnp.float32)
         armed = jnp.float32(bool(armed))
+        self.platform_contact = np.zeros(self.n, bool)
         for _ in range(self.sim.substeps):
             state = np.concatenate([self.data.qpos, self.data.qvel])[self._state_index].astype(np.float32)
             wrench, self._carry = self._substep(
@@ -223,6 +226,7 @@ class MujocoFleet:
             if other in self._feet_of:
                 mujoco.mj_contactForce(self.model, self.data, int(index), self._force)
                 i = self._feet_of[other]
+                self.platform_contact[i] = True
                 self.peak_platform_force[i] = max(self.peak_platform_force[i], abs(self._force[0]))
 
 

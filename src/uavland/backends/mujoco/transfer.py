@@ -36,6 +36,11 @@ def _task_functions(task: landing.LandingParams, r: dr.Randomization, control_dt
         "sample": jax.jit(jax.vmap(lambda iris, k: dr.sample_episode(r, iris, k), in_axes=(None, 0))),
         "advance": jax.jit(jax.vmap(lambda c: dr.advance(r, c, control_dt))),
         "force": jax.jit(jax.vmap(dr.external_force)),
+        "at_touchdown": jax.jit(
+            lambda o, contact: o.at[:, 2].set(
+                jnp.where(contact, jnp.minimum(o[:, 2], task.gear_height), o[:, 2])
+            )
+        ),
     }
 
 
@@ -145,10 +150,14 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         else:
             fleet.step(setpoints, external_force=force, on_substep=on_substep)
         true_obs = f["observe"](*map(jnp.asarray, fleet.read()))
+        task_obs = true_obs
         if collision:
             impact = np.where(settled, impact, fleet.peak_platform_force)
             settled = settled | done  # ended before this step: its window closes now
-        state, reward, terminated, truncated, info = f["transition"](state, action, true_obs)
+            # A gear contact is the touchdown, also when a tilted vehicle strikes the platform
+            # with one foot while its body origin is still above the touchdown height.
+            task_obs = f["at_touchdown"](true_obs, jnp.asarray(fleet.platform_contact))
+        state, reward, terminated, truncated, info = f["transition"](state, action, task_obs)
         info = {**jax.tree.map(np.asarray, info), "length": np.asarray(state.step)}
         for name, value in info.items():
             end[name] = np.where(done, end.get(name, value), value)
