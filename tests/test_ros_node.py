@@ -254,16 +254,17 @@ def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim, tmp
 
 
 def test_training_through_ros_then_vehicle_loss_saves_checkpoint(ros_master, tmp_path):
-    """`uavland ros train`: the agents' general path trains through ROS; when the vehicle stops
+    """`uavland train --backend ros`: the agents' general path trains through ROS; when the vehicle stops
     publishing, training saves its checkpoint and exits non-zero with the reason, in bounded time."""
     pytest.importorskip("uavland.agents.general")
     import queue
 
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "uavland.cli.main", "ros", "train", "--out", str(out),
-           "--namespace", "/uav3/mavros", "--clock", "lockstep", "--algo", "ddpg", "--episodes", "16",
-           "--set", "warmup_episodes=4", "--set", "updates_per_step=1", "--set", "buffer_size=2000",
-           "--backend-option", "timeout=3.0"]  # fmt: skip
+    cmd = [sys.executable, "-m", "uavland.cli.main", "train", "--backend", "ros", "--out", str(out),
+           "--backend-option", "namespace=/uav3/mavros", "--backend-option", "clock=lockstep",
+           "--backend-option", "timeout=3.0", "--algo", "ddpg", "--episodes", "16",
+           "--set", "warmup_episodes=4", "--set", "updates_per_step=1",
+           "--set", "buffer_size=2000"]  # fmt: skip
     env = {**os.environ, **ros_master.env, **child_jax_env(ros_master)}
     with SimNodeProcess(ros_master, "/uav3/mavros", "lockstep") as sim:
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

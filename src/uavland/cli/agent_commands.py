@@ -38,6 +38,20 @@ def add_parser(sub) -> None:
         help="continue the run in DIR from its last checkpoint (--episodes may extend it)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--backend",
+        choices=("embedded", "ros"),
+        default="embedded",
+        help="embedded (the fast compiled path) or ros (the general path through ROS/MAVROS, docs/ros.md)",
+    )
+    p.add_argument(
+        "--backend-option",
+        dest="backend_options",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="--backend ros: a RosBackend option, e.g. namespace=/uav1/mavros, clock=lockstep",
+    )
     p.set_defaults(func=run_train)
 
     p = sub.add_parser("eval", help="evaluate a trained run against the zero-action and PD baselines")
@@ -104,6 +118,14 @@ def build_config(args):
 
 def run_train(args) -> int:
     from uavland.agents import run
+
+    if args.backend == "ros":  # the general training path through ROS (uavland.ros.training)
+        from uavland.cli.ros_commands import backend_options
+        from uavland.ros import training
+
+        if args.resume is not None or args.out is None:
+            raise ValueError("--backend ros needs --out DIR (it does not --resume)")
+        return training.train(build_config(args), args.out, backend_options(args.backend_options))
 
     if args.resume is not None:
         if (

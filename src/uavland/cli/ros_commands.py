@@ -134,12 +134,10 @@ def run_sim_node(args) -> int:
     )
 
 
-def run_train(args) -> int:
-    from uavland.cli.agent_commands import build_config
-    from uavland.ros import training
-
-    options = {"namespace": args.namespace, "clock": args.clock}
-    for item in args.backend_options:
+def backend_options(items: list[str], **defaults) -> dict:
+    """``KEY=VALUE`` strings as RosBackend options (values parsed as JSON when they are JSON)."""
+    options = dict(defaults)
+    for item in items:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--backend-option must be KEY=VALUE, got {item!r}")
@@ -147,6 +145,14 @@ def run_train(args) -> int:
             options[key] = json.loads(value)
         except json.JSONDecodeError:
             options[key] = value
+    return options
+
+
+def run_train(args) -> int:
+    from uavland.cli.agent_commands import build_config
+    from uavland.ros import training
+
+    options = backend_options(args.backend_options, namespace=args.namespace, clock=args.clock)
     return training.train(build_config(args), args.out, options)
 
 
