@@ -5,8 +5,9 @@ Rows (each agent step is 0.1 s of simulated flight, 25 physics substeps of 4 ms 
 - ``gym.make("uavland/Landing-v0")``: one environment through the Gymnasium API (its wrappers,
   action check, host transfer and info conversion included), random actions, reset on episode end.
 - ``make_vec`` N: ``gymnasium.make_vec("uavland/Landing-v0", num_envs=N)``, numpy in and out.
-- ``control_step`` N: ``jax.jit(jax.vmap(control_step))`` on N vehicles, one call per agent step
-  (the simulator alone, the batched call the fast training path compiles).
+- ``control_step`` N: ``jax.jit(jax.vmap(partial(control_step, params)))`` on N vehicles, one call
+  per agent step (the simulator alone, the batched call the fast training path compiles), with
+  the SimParams compiled in as constants; one row passes them as an argument instead.
 - ``functional.step`` N: the same with the landing task (observation, reward, termination).
 - ``PyFlyt/QuadX-Hover-v4``: the peer, stepped like the single environment (if installed).
 
@@ -19,6 +20,7 @@ call that compiles. The machine is shared, so the load average is printed with t
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import statistics
@@ -80,19 +82,24 @@ def vector_runner(num_envs: int, seed: int = 0):
     return run
 
 
-def control_step_runner(num_vehicles: int, seed: int = 0):
+def control_step_runner(num_vehicles: int, seed: int = 0, params_as_argument: bool = False):
+    """``params_as_argument``: pass SimParams to the compiled call (as for per-vehicle params)
+    instead of compiling them in as constants (``functools.partial``, what the envs do)."""
     params = embedded.SimParams()
     key = jax.random.PRNGKey(seed)
     starts = jax.random.uniform(key, (num_vehicles, 3), minval=-3.0, maxval=3.0) + jnp.array([0.0, 0.0, 3.5])
     state = jax.vmap(lambda p: embedded.hover_at(params, p))(starts)
     setpoints = jax.random.uniform(key, (num_vehicles, 3), minval=-2.0, maxval=2.0)
-    step = jax.jit(jax.vmap(embedded.control_step, in_axes=(None, 0, 0)))
+    if params_as_argument:
+        step = functools.partial(jax.jit(jax.vmap(embedded.control_step, in_axes=(None, 0, 0))), params)
+    else:
+        step = jax.jit(jax.vmap(functools.partial(embedded.control_step, params)))
     holder = [state]
 
     def run(n: int) -> None:
         s = holder[0]
         for _ in range(n):
-            s = step(params, s, setpoints)
+            s = step(s, setpoints)
         jax.block_until_ready(s)
         holder[0] = s
 
@@ -104,13 +111,13 @@ def functional_step_runner(num_vehicles: int, seed: int = 0):
     keys = jax.random.split(jax.random.PRNGKey(seed), num_vehicles)
     state, _ = jax.vmap(lambda k: functional.reset(params, k))(keys)
     actions = jax.random.uniform(keys[0], (num_vehicles, 2), minval=-1.0, maxval=1.0)
-    step = jax.jit(jax.vmap(functional.step, in_axes=(None, 0, 0)))
+    step = jax.jit(jax.vmap(functools.partial(functional.step, params)))
     holder = [state]
 
     def run(n: int) -> None:
         s = holder[0]
         for _ in range(n):
-            s, *_ = step(params, s, actions)
+            s, *_ = step(s, actions)
         jax.block_until_ready(s)
         holder[0] = s
 
@@ -143,6 +150,14 @@ def main(argv: list[str] | None = None) -> None:
     runs += [(f"make_vec num_envs={n}", n, vector_runner(n)) for n in args.batches]
     runs += [(f"vmap control_step N={n}", n, control_step_runner(n)) for n in args.batches]
     runs += [(f"vmap functional.step N={n}", n, functional_step_runner(n)) for n in args.batches]
+    big = max(args.batches)
+    runs.append(
+        (
+            f"vmap control_step N={big}, params as argument",
+            big,
+            control_step_runner(big, params_as_argument=True),
+        )
+    )
     for name, n, run in runs:
         rows.append((name, median_rate(run, n, **measure), substeps, control_dt))
 
