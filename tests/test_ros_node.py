@@ -197,6 +197,26 @@ def test_lockstep_reset_flies_back_and_holds(lockstep_sim):
         sub.unregister()
 
 
+def test_platform_pose_from_a_parameter_shifts_the_task_frame(lockstep_sim):
+    import rospy
+    from geometry_msgs.msg import PoseStamped
+
+    from uavland.envs.gym_env import LandingEnv
+    from uavland.ros import topics
+
+    rospy.set_param("/uavland_test/platform", [1.5, -1.0, 1.2])  # platform top centre, local frame
+    pose = Recorder("/uav1/mavros/local_position/pose", PoseStamped)
+    env = LandingEnv(backend="ros", backend_options=dict(**LOCKSTEP, platform_param="/uavland_test/platform"))
+    try:
+        obs, _ = env.reset(options={"start": [0.0, 0.0, 3.0]})  # task frame: 2 m above the platform's centre
+        np.testing.assert_allclose(obs[:3], [0.0, 0.0, 2.0], atol=0.15)
+        local = topics.vector(pose.last.pose.position)
+        np.testing.assert_allclose(local, [1.5, -1.0, 3.2], atol=0.15)  # where the vehicle really is
+    finally:
+        env.close()
+        pose.sub.unregister()
+
+
 def write_pd_policy_file(directory):
     """A policy file in uavland.policy's format whose actor computes the PD baseline's law
     (tanh((-kp p - kd v) / max_speed), with relu(z) - relu(-z) = z): the file path of the policy
