@@ -54,7 +54,8 @@ def train(config, out: str | Path, backend_options: dict) -> int:
         log.flush()
         print(json.dumps(record), flush=True)
 
-    env = LandingEnv(backend="ros", task=config.task, backend_options=backend_options)
+    options = {"platform_center": config.task.platform_center, **backend_options}  # the task's platform
+    env = LandingEnv(backend="ros", task=config.task, backend_options=options)
     try:
         result = general.train_gym(env, config, on_episode)
     except BackendError as err:
