@@ -76,3 +76,18 @@ def test_serialization_round_trip(msgs):
     state.serialize(buffer)
     back = msgs.State().deserialize(buffer.getvalue())
     assert (back.connected, back.armed, back.mode, back.system_status) == (True, True, "OFFBOARD", 4)
+
+
+def test_debian_ros_packages_do_not_shadow_the_venv():
+    """scripts/setup.sh appends Debian's dist-packages with a .pth: ROS imports, the venv's numpy wins."""
+    import sys
+
+    import numpy
+    import rospy
+
+    from uavland.ros import DEBIAN_SITE
+
+    assert rospy.__file__.startswith(DEBIAN_SITE)
+    assert not numpy.__file__.startswith(DEBIAN_SITE)
+    venv_site = next(i for i, p in enumerate(sys.path) if p.endswith("site-packages") and sys.prefix in p)
+    assert sys.path.index(DEBIAN_SITE) > venv_site
