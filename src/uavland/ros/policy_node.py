@@ -10,7 +10,8 @@ position hold (hover) where it is and stops the policy:
   centre, m). Default x, y in [-5, 5] (the default starts reach 3 m out), z in [-0.5, 4].
 - max speed: commanded velocity setpoints are scaled down to ``max_speed`` (default 3 m/s, the
   task's ``max_horizontal_speed``); a measured speed above ``1.5 * max_speed`` hands back.
-- stale or bad state: a pose older than ``stale_after`` (default 0.3 s) or non-finite hands back;
+- stale or bad state: a pose older than ``stale_after`` (default 0.3 s) before a step, no fresh
+  pose within ``STATE_TIMEOUT`` (1.5 s) during one, or a non-finite one hands back;
   so does a non-finite or out-of-range action from the policy, and any ``BackendError``
   (vehicle left OFFBOARD, stopped publishing).
 
@@ -40,6 +41,8 @@ _start = jax.jit(landing.start)
 _setpoint = jax.jit(landing.velocity_setpoint)
 _transition = jax.jit(landing.transition)
 
+#: s: the backend's bound on waiting for the vehicle (MAVROS publishes its state at 1 Hz).
+STATE_TIMEOUT = 1.5
 EXIT_LANDED, EXIT_MISSED, EXIT_SAFETY, EXIT_VEHICLE = 0, 1, 3, 4
 
 
@@ -191,8 +194,11 @@ def main(args) -> int:
     policy, task = load_policy(args.policy, landing.LandingParams())
     envelope_options.setdefault("max_speed", task.max_horizontal_speed)
     envelope = SafetyEnvelope(**envelope_options)
+    # A silent vehicle is handed back within STATE_TIMEOUT s even mid-step (and before each step
+    # as soon as its last pose is stale_after old).
     backend = RosBackend(namespace=args.namespace, clock=args.clock, platform=args.platform,
                          platform_param=args.platform_param, platform_topic=args.platform_topic,
+                         stale_after=envelope.stale_after, timeout=STATE_TIMEOUT,
                          node_name="uavland_policy")  # fmt: skip
     flights = []
     try:
