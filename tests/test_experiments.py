@@ -323,3 +323,19 @@ def test_report_verdicts_follow_the_numbers():
     text = report.render(data, [])
     assert "**Differ.** DDPG solved the task in 1 of 2 seeds" in text
     assert "**Not confirmed.** sac-anneal" in text
+
+
+def test_progress_estimates_time_left_from_finished_calls():
+    import io
+    import time
+
+    progress = sweep.Progress(total=10, done=0, workers=2, stream=io.StringIO())
+    assert progress.eta() is None and "left ~?" in progress.line()
+    progress.durations = [100.0, 90.0, 110.0]  # median 100 s a call
+    now = time.perf_counter()
+    progress.running = {"a", "b"}
+    progress.started = {"a": now - 40.0, "b": now - 90.0}  # 60 s and 10 s left
+    progress.queued = 1
+    assert progress.eta() == pytest.approx((60 + 10 + 100) / 2, abs=0.5)
+    progress.queued = 0
+    assert progress.eta() == pytest.approx(60, abs=0.5)  # the longest running call bounds it

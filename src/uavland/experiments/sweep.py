@@ -24,6 +24,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from uavland.experiments import results
 from uavland.experiments.runs import RunResult, Schedule, train_seeds
 
@@ -106,23 +108,36 @@ PROGRESS_EVERY_S = 30.0
 
 
 class Progress:
-    """One status line: runs done of all, what is running, elapsed and an estimate of time left
-    (seconds per finished run so far, times the runs left, over the workers)."""
+    """One status line: runs done of all, what is running, elapsed and an estimate of time left.
+
+    The estimate takes a call to last the median of the calls finished so far: the running ones
+    have that less their age left, the queued ones all of it, shared by the workers."""
 
     def __init__(self, total: int, done: int, workers: int, stream=None):
         stream = stream or sys.stderr
         self.total, self.done, self.workers, self.stream = total, done, workers, stream
         self.start = time.perf_counter()
-        self.finished_here = 0
         self.running: set[str] = set()
+        self.started: dict[str, float] = {}  # label -> when its call began
+        self.durations: list[float] = []  # seconds of each call finished here
         self.queued = 0
         self.tty = getattr(stream, "isatty", lambda: False)()
 
+    def begin(self, label: str) -> None:
+        self.started[label] = time.perf_counter()
+
+    def finish(self, label: str, runs: int) -> None:
+        self.durations.append(time.perf_counter() - self.started.pop(label))
+        self.done += runs
+
     def eta(self) -> float | None:
-        if not self.finished_here:
+        if not self.durations:
             return None
-        elapsed = time.perf_counter() - self.start
-        return elapsed / self.finished_here * (self.total - self.done)
+        call = float(np.median(self.durations))
+        now = time.perf_counter()
+        running = [max(call - (now - self.started.get(label, now)), 0.0) for label in self.running]
+        shared = (sum(running) + call * self.queued) / self.workers
+        return max([shared, *running])
 
     def line(self) -> str:
         eta = self.eta()
@@ -276,6 +291,7 @@ def sweep(
     def fill() -> None:
         while queue and len(pending) < executor.workers:
             call = queue.pop(0)
+            progress.begin(call.label)
             pending[executor.submit(call, config.schedule, config.options.get(call.algo, {}))] = call
 
     def show(event: str = "") -> None:
@@ -296,6 +312,7 @@ def sweep(
                     finished = executor.result(future)
                 except Exception as err:  # noqa: BLE001 - any failure of a run is reported, then retried
                     attempts[call] += 1
+                    progress.started.pop(call.label, None)
                     failures.append({
                         "algo": call.algo, "seeds": list(call.seeds), "attempt": attempts[call],
                         "error": f"{type(err).__name__}: {err}".strip()[:2000],
@@ -315,8 +332,7 @@ def sweep(
                     path = run_path(out, run["algo"], run["seed"])
                     path.parent.mkdir(parents=True, exist_ok=True)
                     results.write_json(path, run)
-                progress.done += len(finished)
-                progress.finished_here += len(finished)
+                progress.finish(call.label, len(finished))
                 fill()
                 show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
     finally:
