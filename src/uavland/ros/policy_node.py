@@ -137,7 +137,10 @@ def fly_episode(backend, policy, task: landing.LandingParams, envelope: SafetyEn
 
     def hand_back(reason: str, steps: int) -> Flight:
         here = position.astype(np.float64) + backend.offset  # last good position, local frame
-        backend.hold(here)
+        try:
+            backend.hold(here)
+        except BackendError as err:  # a silent vehicle: PX4's own offboard-loss failsafe takes over
+            reason = f"{reason}; hold not confirmed: {err}"
         return Flight(f"safety: {reason}", steps, {})
 
     for step in range(task.max_steps):
