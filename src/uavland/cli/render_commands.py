@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from pathlib import Path
 
 BUILTIN_POLICIES = ("pd", "zero-action")
@@ -160,7 +161,11 @@ def write_video(frames, out: Path, fps: int) -> Path:
     except ImportError as err:
         raise ValueError("writing .mp4 needs imageio and imageio-ffmpeg (pip install 'uavland[mujoco]'); "
                          "write a .gif instead") from err  # fmt: skip
-    with imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=8) as writer:
-        for f in frames:
-            writer.append_data(f)
+    with warnings.catch_warnings():
+        # imageio-ffmpeg starts ffmpeg with subprocess (fork + exec at once): JAX's warning about
+        # forking a multithreaded process does not apply to a child that only execs.
+        warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+        with imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=8) as writer:
+            for f in frames:
+                writer.append_data(f)
     return out
