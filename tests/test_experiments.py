@@ -230,6 +230,8 @@ def test_compare_command_end_to_end_with_a_real_reference(tmp_path, capsys):
         assert (out / name).exists(), name
     assert "2/2 runs done" in capsys.readouterr().err
     assert main(["compare", "--resume", str(out), "--workers", "1"]) == 0  # nothing left: rewrites the report
+    (out / "REPORT.md").unlink()
+    assert main(["compare", "--report", str(out)]) == 0 and (out / "REPORT.md").exists()
 
 
 def test_compare_command_rejects_bad_input(tmp_path, capsys):
@@ -317,12 +319,12 @@ def test_report_verdicts_follow_the_numbers():
     assert "sooner than the paper's ~1200" in text
     assert "**Agree.** sac-v solved" in text  # 200-400 holds the paper's ~300
     assert "**Agree.** The paper's SAC (sac-v) is less stable late in training than TD3" in text
-    assert "**Agree.** sac-anneal" in text and "steadier than the paper's SAC" in text
+    assert "**Agree.** The paper suggests a steadier SAC" in text and "sac-anneal is steadier than" in text
     data["summary"]["ddpg"] = _summary(1, 2, (600.0, 600.0, 600.0))
     data["summary"]["sac-anneal"] = _summary(2, 2, (300.0, 250.0, 350.0), (45.0, 30.0, 70.0))
     text = report.render(data, [])
     assert "**Differ.** DDPG solved the task in 1 of 2 seeds" in text
-    assert "**Not confirmed.** sac-anneal" in text
+    assert "**Not confirmed.** The paper suggests" in text and "sac-anneal is not distinguishable" in text
 
 
 def test_progress_estimates_time_left_from_finished_calls():

@@ -24,6 +24,8 @@ def add_parser(sub) -> None:
     p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default 100)")
     p.add_argument("--out", help="output directory (new)")
     p.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR: skip finished runs")
+    p.add_argument("--report", metavar="DIR",
+                   help="only redraw the figures and REPORT.md of DIR from its results.json")  # fmt: skip
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--seeds-per-call", type=int, default=0,
                    help="seeds of one algorithm trained in one compiled call (default 0: all)")
@@ -86,11 +88,17 @@ def build_config(args):
 def run_compare(args) -> int:
     from pathlib import Path
 
-    from uavland.experiments import figures, report, results, sweep
+    from uavland.experiments import results, sweep
     from uavland.experiments.runs import resolve
 
-    if bool(args.out) == bool(args.resume):
-        raise ValueError("give exactly one of --out DIR (a new sweep) or --resume DIR")
+    if sum(map(bool, (args.out, args.resume, args.report))) != 1:
+        raise ValueError("give exactly one of --out DIR (a new sweep), --resume DIR or --report DIR")
+    if args.report:
+        out = Path(args.report)
+        if not (out / "results.json").exists():
+            raise FileNotFoundError(f"no results.json in {out}")
+        data = results.load(out / "results.json")
+        return _write_outputs(data, out)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if args.resume:
@@ -110,9 +118,15 @@ def run_compare(args) -> int:
         data = results.load(out / "results.json")
         if not data["runs"]:
             return 1
+    return _write_outputs(data, out)
+
+
+def _write_outputs(data, out) -> int:
+    from uavland.experiments import figures, report, results
+
     written = figures.write_all(results.runs_of(data), out)
     path = report.write(data, out, [p.name for p in written])
-    print(f"wrote {out / 'results.json'}, {path} and {len(written)} figure files; "
+    print(f"wrote {path} and {len(written)} figure files from {out / 'results.json'}; "
           f"sweep wall clock {data['wall_clock_s'] / 60:.1f} min")
     return 0 if data.get("complete", True) else 1
 

@@ -86,10 +86,10 @@ def write_all(runs: list[RunResult], out: str | Path) -> list[Path]:
             ax.plot(episodes, mean, color=colors[algo], lw=1.5, label=algo)
             ax.fill_between(episodes, low, high, color=colors[algo], alpha=0.2, lw=0)
         ax.axhline(threshold, color="gray", lw=0.8, ls=":")
-        ax.set(xlabel="training episode", ylim=(-0.02, 1.02),
-               title=f"Evaluation {name} rate (mean, 95% band; dotted: solve threshold)")  # fmt: skip
+        ax.set(xlabel="training episode", ylim=(-0.02, 1.02), title=f"{name} rate")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("share of evaluation episodes")
+    fig.suptitle("Evaluation over training: mean over seeds, 95% bootstrap band; dotted: the solve threshold")
     axes[0].legend(fontsize=8)
     written += _save(fig, out, "eval_success")
     return written

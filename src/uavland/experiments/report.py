@@ -24,6 +24,8 @@ PAPER_CLAIMS: dict[str, tuple[str, int | None]] = {
 }
 
 SIMULATOR_DIFFERENCES = """\
+## Why our numbers can differ from the paper's
+
 Our simulator is not the paper's Gazebo, and this changes what the numbers mean:
 
 - **Physics and flight controller.** The paper flew PX4 SITL (the real autopilot code) on
@@ -66,8 +68,9 @@ def _verdict(algo: str, s: dict[str, Any], summary: dict[str, Any]) -> str:
             return f"**Agree.** DDPG solved the task in none of {seeds} seeds, as the paper found."
         return (f"**Differ.** DDPG solved the task in {solved} of {seeds} seeds "
                 f"(after {_ci(solve, 0)} episodes); "
-                "the paper's DDPG did not converge. Our noise-free, delay-free simulator and tuned critic "
-                "learning rate are the likely reasons.")  # fmt: skip
+                "the paper's DDPG did not converge. Candidate reasons, not tested here: our simulator gives "
+                "the true state without noise or delay, and our hyperparameters are not theirs (the paper "
+                "gives none).")  # fmt: skip
     if paper_episodes is not None:
         if solved == 0:
             return (f"**Differ.** {algo} solved the task in none of {seeds} seeds within the run; "
@@ -88,8 +91,10 @@ def _verdict(algo: str, s: dict[str, Any], summary: dict[str, Any]) -> str:
         word = ("steadier than" if steadier else "less steady than" if rougher
                 else "not distinguishable in steadiness from")  # fmt: skip
         verdict = "**Agree.**" if steadier else "**Not confirmed.**"
-        return (f"{verdict} {algo} ({claim}) is {word} the paper's SAC (sac-v): spread of evaluation return "
-                f"over the last quarter {_ci(mine)} vs {_ci(base)}; solved in {solved} of {seeds} seeds.")
+        return (f"{verdict} The paper suggests a steadier SAC after convergence; {algo} is {word} the "
+                f"paper's SAC (sac-v): spread of evaluation return over the last quarter {_ci(mine)} vs "
+                f"{_ci(base)}; solved in {solved} of {seeds} seeds, sac-v in "
+                f"{summary['sac-v']['solved_seeds']} of {summary['sac-v']['seeds']}.")
     return ""
 
 
@@ -159,7 +164,10 @@ def render(data: dict[str, Any], figures: list[str]) -> str:
         "Episodes to solve: training episodes before the first evaluation with >= "
         f"{stats.SOLVE_SUCCESS_RATE:.0%} success and >= {stats.SOLVE_RED_ZONE_RATE:.0%} red zone "
         "(SPEC section 5). Stability: standard deviation of the evaluation mean return over the last "
-        "quarter of the evaluations (lower is steadier). Values: mean over seeds [95% bootstrap CI].",
+        "quarter of the evaluations (lower is steadier; measured for every seed, converged or not). "
+        "Values: mean over seeds [95% bootstrap CI]; a measure missing for some seeds (never solved) "
+        "says over how many it is. Wall clock: of the compiled call that trained all seeds of a learner "
+        "together (compilation included, so its interval is degenerate); references fly seed by seed.",
         "",
         "| algorithm | paper | solved seeds | episodes to solve | final success | final red zone "
         "| final eval return | stability | wall clock per call (s) |",
