@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 
@@ -121,17 +122,22 @@ def _common(p) -> None:
 
 
 def run_sim_node(args) -> int:
+    from uavland.backends.base import BackendError
     from uavland.ros import sim_node
 
-    return sim_node.run(
-        args.namespace,
-        args.clock,
-        args.spawn,
-        args.rate,
-        args.offboard_loss,
-        args.offboard_loss_timeout,
-        publish_clock=not args.no_clock_topic,
-    )
+    try:
+        return sim_node.run(
+            args.namespace,
+            args.clock,
+            args.spawn,
+            args.rate,
+            args.offboard_loss,
+            args.offboard_loss_timeout,
+            publish_clock=not args.no_clock_topic,
+        )
+    except BackendError as err:  # no master
+        print(f"uavland ros sim-node: error: {err}", file=sys.stderr)
+        return 4
 
 
 def backend_options(items: list[str], **defaults) -> dict:

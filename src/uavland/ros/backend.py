@@ -496,24 +496,12 @@ class RosBackend:
 def ensure_node(name: str = "uavland_env") -> None:
     """Start this process's ROS node if it has none, after checking the master answers (rospy
     would otherwise wait for it forever)."""
+    from uavland.ros.master import require_master
+
     rospy = require_ros()
     if rospy.core.is_initialized():
         return
-    import os
-    import socket
-
-    import rosgraph
-
-    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311/")
-    previous = socket.getdefaulttimeout()
-    socket.setdefaulttimeout(2.0)
-    try:
-        online = rosgraph.Master("/uavland").is_online()
-    finally:
-        socket.setdefaulttimeout(previous)
-    if not online:
-        raise BackendError(f"no ROS master answers at ROS_MASTER_URI={uri}: start `roscore` (or PX4's launch "
-                           f"file) first, or point ROS_MASTER_URI at it")  # fmt: skip
+    require_master()
     rospy.init_node(name, anonymous=True, disable_signals=True)
 
 

@@ -33,6 +33,27 @@ def ros_environment(uri: str, home: str | None = None) -> dict[str, str]:
     return env
 
 
+def require_master(timeout: float = 2.0) -> None:
+    """Raise ``BackendError`` unless the master at ``$ROS_MASTER_URI`` answers within ``timeout``."""
+    from uavland.backends.base import BackendError
+
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311/")
+    previous = socket.getdefaulttimeout()
+    socket.setdefaulttimeout(timeout)
+    try:
+        code, _, _ = xmlrpc.client.ServerProxy(uri).getPid("/uavland")
+        online = code == 1
+    except (OSError, xmlrpc.client.Error):
+        online = False
+    finally:
+        socket.setdefaulttimeout(previous)
+    if not online:
+        raise BackendError(
+            f"no ROS master answers at ROS_MASTER_URI={uri}: start `roscore` (or PX4's launch file) "
+            f"first, or point ROS_MASTER_URI at it"
+        )
+
+
 class RosMaster:
     """``with RosMaster() as master:`` runs ``rosmaster --core`` until the block ends.
 

@@ -199,10 +199,14 @@ def main(args) -> int:
     envelope = SafetyEnvelope(**envelope_options)
     # A silent vehicle is handed back within STATE_TIMEOUT s even mid-step (and before each step
     # as soon as its last pose is stale_after old).
-    backend = RosBackend(namespace=args.namespace, clock=args.clock, platform=args.platform,
-                         platform_param=args.platform_param, platform_topic=args.platform_topic,
-                         stale_after=envelope.stale_after, timeout=STATE_TIMEOUT,
-                         node_name="uavland_policy")  # fmt: skip
+    try:
+        backend = RosBackend(namespace=args.namespace, clock=args.clock, platform=args.platform,
+                             platform_param=args.platform_param, platform_topic=args.platform_topic,
+                             stale_after=envelope.stale_after, timeout=STATE_TIMEOUT,
+                             node_name="uavland_policy")  # fmt: skip
+    except BackendError as err:
+        print(f"uavland ros policy-node: {err}", flush=True)
+        return EXIT_VEHICLE
     flights = []
     try:
         for episode in range(args.episodes):

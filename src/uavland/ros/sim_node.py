@@ -382,9 +382,11 @@ def run(namespace: str, clock: str, spawn, rate: float, offboard_loss: str, loss
         publish_clock: bool = True) -> int:  # fmt: skip
     """Start the node (its name follows the namespace, so several vehicles can run) and spin."""
     from uavland.ros import require_ros
+    from uavland.ros.master import require_master
 
     rospy = require_ros()
     ns = topics.check_namespace(namespace)
+    require_master()  # rospy.init_node would wait for a master forever
     node_name = ns.rsplit("/", 1)[0].strip("/").replace("/", "_") + "_" if ns.count("/") > 1 else ""
     rospy.init_node(node_name + "uavland_sim", disable_signals=False)
     node = SimNode(ns, clock, spawn, rate, offboard_loss, loss_timeout, publish_clock)

@@ -44,9 +44,15 @@ def train(config, out: str | Path, backend_options: dict) -> int:
     out = Path(out)
     if (out / "config.json").exists():
         raise FileExistsError(f"{str(out)!r} already holds a run: pick a new --out")
+    options = {"platform_center": config.task.platform_center, **backend_options}  # the task's platform
+    try:  # first the vehicle's ROS link, so that a missing master leaves no half-made run folder
+        env = LandingEnv(backend="ros", task=config.task, backend_options=options)
+    except BackendError as err:
+        print(f"uavland ros train: {err}", file=sys.stderr, flush=True)
+        return EXIT_VEHICLE
     out.mkdir(parents=True, exist_ok=True)
     checkpoint.atomic_write_bytes(out / "config.json", json.dumps(to_dict(config), indent=2).encode())
-    checkpoint.atomic_write_bytes(out / "ros.json", json.dumps(backend_options, indent=2).encode())
+    checkpoint.atomic_write_bytes(out / "ros.json", json.dumps(options, indent=2).encode())
     log = (out / EPISODES).open("a")
 
     def on_episode(record: dict) -> None:
@@ -54,8 +60,6 @@ def train(config, out: str | Path, backend_options: dict) -> int:
         log.flush()
         print(json.dumps(record), flush=True)
 
-    options = {"platform_center": config.task.platform_center, **backend_options}  # the task's platform
-    env = LandingEnv(backend="ros", task=config.task, backend_options=options)
     try:
         result = general.train_gym(env, config, on_episode)
     except BackendError as err:
