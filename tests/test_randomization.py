@@ -22,6 +22,23 @@ def batch_reset(params, n, seed=0):
     return jax.jit(jax.vmap(functional.reset, in_axes=(None, 0)))(params, keys)
 
 
+ROBUST = functional.EnvParams(randomization=dr.ROBUST)
+
+
+@pytest.fixture(scope="module")
+def robust_batch():
+    """400 randomised episodes: the states at reset, then (state, obs, info) after each of 10
+    zero-action steps (one compiled batched step, as the fast training path runs it)."""
+    states, _ = batch_reset(ROBUST, 400)
+    step = jax.jit(jax.vmap(functional.step, in_axes=(None, 0, 0)))
+    history, state = [], states
+    for _ in range(10):
+        state, obs, reward, _, _, info = step(ROBUST, state, jnp.zeros((400, 2)))
+        assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
+        history.append((state, obs, info))
+    return states, history
+
+
 def test_default_is_off_and_carries_no_conditions():
     params = functional.EnvParams()
     assert params.randomization == dr.OFF and not dr.OFF.enabled
@@ -29,27 +46,25 @@ def test_default_is_off_and_carries_no_conditions():
     assert state.conditions is None
 
 
-def test_vehicle_is_drawn_per_episode_within_the_ranges():
-    r = dr.Randomization(mass=0.2, motor_constant=0.1, motor_time_constant=0.3, rotor_drag=0.5)
-    states, _ = batch_reset(functional.EnvParams(randomization=r), 256)
-    iris, nominal = states.conditions.iris, IrisParams()
-    for field, half in (("mass", 0.2), ("motor_constant", 0.1), ("time_constant_up", 0.3),
-                        ("rotor_drag_coefficient", 0.5)):  # fmt: skip
+def test_vehicle_is_drawn_per_episode_within_the_ranges(robust_batch):
+    states, _ = robust_batch
+    r, iris, nominal = dr.ROBUST, states.conditions.iris, IrisParams()
+    for field, half in (("mass", r.mass), ("motor_constant", r.motor_constant),
+                        ("time_constant_up", r.motor_time_constant),
+                        ("rotor_drag_coefficient", r.rotor_drag)):  # fmt: skip
         ratio = np.asarray(getattr(iris, field)) / getattr(nominal, field)
         assert ratio.min() >= 1 - half - 1e-6 and ratio.max() <= 1 + half + 1e-6
         assert ratio.max() - ratio.min() > 1.5 * half  # spread over the range, not one value
     # Inertia scales with the mass; both motor time constants by one factor.
-    np.testing.assert_allclose(
-        np.asarray(iris.inertia[0]) / nominal.inertia[0], iris.mass / nominal.mass, rtol=1e-5
-    )
+    ratio = np.asarray(iris.mass) / nominal.mass
+    np.testing.assert_allclose(np.asarray(iris.inertia[0]) / nominal.inertia[0], ratio, rtol=1e-5)
     np.testing.assert_allclose(
         np.asarray(iris.time_constant_down) / nominal.time_constant_down,
         np.asarray(iris.time_constant_up) / nominal.time_constant_up, rtol=1e-5,
     )  # fmt: skip
     # The simulator starts each vehicle at its own hover speed.
-    np.testing.assert_allclose(
-        states.sim.rotor_speeds[:, 0], jax.vmap(lambda i: i.hover_rotor_speed)(iris), rtol=1e-5
-    )
+    hover = jax.vmap(lambda i: i.hover_rotor_speed)(iris)
+    np.testing.assert_allclose(states.sim.rotor_speeds[:, 0], hover, rtol=1e-5)
 
 
 def test_same_key_same_episode_and_starts_unchanged():
@@ -64,29 +79,27 @@ def test_same_key_same_episode_and_starts_unchanged():
     np.testing.assert_array_equal(obs_a, obs_off)
 
 
-def test_observation_noise_is_in_what_the_agent_sees_not_in_the_reward():
-    r = dr.Randomization(position_noise=0.05, velocity_noise=0.1)
-    params = functional.EnvParams(randomization=r)
-    states, _ = batch_reset(params, 500)
-    step = jax.jit(jax.vmap(functional.step, in_axes=(None, 0, 0)))
-    states, obs, _, _, _, info = step(params, states, jnp.zeros((500, 2)))
-    true = jax.vmap(lambda s: landing.observe(params.task, s.position, s.velocity))(states.sim)
+def test_observation_noise_is_in_what_the_agent_sees_not_in_the_reward(robust_batch):
+    _, history = robust_batch
+    state, obs, info = history[0]
+    true = jax.vmap(lambda s: landing.observe(ROBUST.task, s.position, s.velocity))(state.sim)
     noise = np.asarray(obs - true)
-    np.testing.assert_allclose(noise.std(axis=0), [0.05] * 3 + [0.1] * 3, rtol=0.15)
-    np.testing.assert_allclose(states.obs, obs)  # the state keeps what the agent saw
+    r = dr.ROBUST
+    np.testing.assert_allclose(noise.std(axis=0), [r.position_noise] * 3 + [r.velocity_noise] * 3, rtol=0.15)
+    np.testing.assert_allclose(state.obs, obs)  # the state keeps what the agent saw
     np.testing.assert_allclose(info["distance_to_center"], np.linalg.norm(true[:, :2], axis=1), rtol=1e-6)
 
 
-def test_steady_wind_pushes_the_vehicle_and_gusts_have_their_spread():
-    wind_only = dr.Randomization(wind_force=1.5)
-    params = functional.EnvParams(randomization=wind_only)
-    state, _ = RESET(params, jax.random.PRNGKey(3))
-    wind = np.asarray(state.conditions.wind)
-    assert 0 < np.linalg.norm(wind) <= 1.5 and wind[2] == 0
-    for _ in range(10):
-        state, *_ = STEP(params, state, jnp.zeros(2))
-    drift = np.asarray(state.sim.velocity[:2])
-    assert drift @ wind[:2] > 0.5 * np.linalg.norm(drift) * np.linalg.norm(wind)  # downwind
+def test_steady_wind_pushes_the_vehicle_and_gusts_have_their_spread(robust_batch):
+    states, history = robust_batch
+    wind = np.asarray(states.conditions.wind)
+    assert np.all(np.linalg.norm(wind, axis=1) <= dr.ROBUST.wind_force) and np.all(wind[:, 2] == 0)
+    drift = np.asarray(history[-1][0].sim.velocity[:, :2])
+    strong = np.linalg.norm(wind, axis=1) > 1.0  # well above the 0.5 N gusts
+    cosine = (
+        np.sum(drift * wind[:, :2], axis=1) / np.linalg.norm(drift, axis=1) / np.linalg.norm(wind, axis=1)
+    )
+    assert np.mean(cosine[strong] > 0.5) > 0.9  # zero action: the vehicles drift downwind
 
     gusty = dr.Randomization(gust_force=0.5, gust_time=1.0)
     conditions = dr.sample_episode(gusty, IrisParams(), jax.random.PRNGKey(0))
@@ -99,15 +112,6 @@ def test_steady_wind_pushes_the_vehicle_and_gusts_have_their_spread():
     assert gusts[:, :2].std() == pytest.approx(0.5, rel=0.15)
     lag1 = np.corrcoef(gusts[:-1, 0], gusts[1:, 0])[0, 1]
     assert lag1 == pytest.approx(np.exp(-0.1), abs=0.05)  # correlation time 1 s at 10 Hz
-
-
-def test_randomised_training_batch_compiles_and_flies():
-    params = functional.EnvParams(randomization=dr.ROBUST)
-    states, obs = batch_reset(params, 8)
-    step = jax.jit(jax.vmap(functional.step, in_axes=(None, 0, 0)))
-    for _ in range(5):
-        states, obs, reward, *_ = step(params, states, jnp.zeros((8, 2)))
-    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
 
 
 def test_reset_to_needs_a_key_when_randomised():
