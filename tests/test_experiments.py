@@ -174,6 +174,12 @@ def test_plan_groups_seeds_into_calls():
     calls = sweep.plan(config, done={("a", 0)})
     assert sorted((c.algo, c.seeds) for c in calls) == [("a", (1, 2)), ("b", (0, 1)), ("b", (2,))]
     assert [len(c.seeds) for c in calls] == [2, 2, 1]  # longest first
+    # All seeds of a learner in one call; 3 learners on 2 workers: the last one split in two.
+    config = sweep.SweepConfig(algos=("pd", "a", "b", "c"), seeds=(0, 1, 2, 3, 4), schedule=SHORT)
+    calls = [(c.algo, c.seeds) for c in sweep.plan(config, done=set(), workers=2)]
+    assert calls == [("a", (0, 1, 2, 3, 4)), ("b", (0, 1, 2, 3, 4)), ("c", (0, 1, 2)), ("c", (3, 4)),
+                     ("pd", (0, 1, 2, 3, 4))]  # fmt: skip
+    assert len(sweep.plan(config, done=set(), workers=1)) == 4
 
 
 def test_two_worker_processes_share_the_sweep(tmp_path):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import json
+import math
 import multiprocessing
 import os
 import re
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from uavland.experiments import results
-from uavland.experiments.runs import RunResult, Schedule, train_seeds
+from uavland.experiments.runs import REFERENCES, RunResult, Schedule, train_seeds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,14 +89,23 @@ def run_path(out: Path, algo: str, seed: int) -> Path:
     return out / "runs" / safe_name(algo) / f"seed{seed}.json"
 
 
-def plan(config: SweepConfig, done: set[tuple[str, int]]) -> list[Call]:
-    """The calls still to make, longest (most seeds) first so the pool ends together."""
+def plan(config: SweepConfig, done: set[tuple[str, int]], workers: int = 1) -> list[Call]:
+    """The calls still to make: learners before the (cheap) reference policies, most seeds first.
+
+    With ``seeds_per_call=0`` each learner trains all its seeds in one call, except that when the
+    learners do not divide evenly among the workers, the last ones are split across the workers:
+    5 learners on 2 workers run as 4 five-seed calls and then 3 + 2 seeds side by side, instead of
+    one five-seed call alone on a pool with idle workers."""
+    todo = {a: [s for s in config.seeds if (a, s) not in done] for a in config.algos}
+    learners = [a for a in config.algos if todo[a] and a.split("@")[0] not in REFERENCES]
+    tail = len(learners) % workers if workers > 1 and not config.seeds_per_call else 0
+    split = set(learners[len(learners) - tail :]) if tail else set()
     calls = []
-    for algo in config.algos:
-        todo = [s for s in config.seeds if (algo, s) not in done]
-        size = config.seeds_per_call or len(todo) or 1
-        calls += [Call(algo, tuple(todo[i : i + size])) for i in range(0, len(todo), size)]
-    return sorted(calls, key=lambda c: -len(c.seeds))
+    for algo, seeds in todo.items():
+        whole = math.ceil(len(seeds) / workers) if algo in split else len(seeds)
+        size = config.seeds_per_call or whole or 1
+        calls += [Call(algo, tuple(seeds[i : i + size])) for i in range(0, len(seeds), size)]
+    return sorted(calls, key=lambda c: (c.algo.split("@")[0] in REFERENCES, -len(c.seeds)))
 
 
 def execute(call: Call, schedule: Schedule, options: dict[str, Any]) -> list[dict[str, Any]]:
@@ -270,7 +280,6 @@ def sweep(
     out.mkdir(parents=True, exist_ok=True)
     results.write_json(out / "sweep.json", config.to_dict())
     done = {(a, s) for a in config.algos for s in config.seeds if run_path(out, a, s).exists()}
-    calls = plan(config, done)
     total = len(config.algos) * len(config.seeds)
 
     failures: list[dict[str, Any]] = []
@@ -282,6 +291,7 @@ def sweep(
         executor = RayExecutor(ray_address)
     else:
         executor = InlineExecutor() if workers == 1 else LocalExecutor(workers)
+    calls = plan(config, done, executor.workers)
     progress = Progress(total, len(done), executor.workers, stream)
     attempts = {c: 0 for c in calls}
     pending: dict[Any, Call] = {}
