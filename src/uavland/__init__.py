@@ -21,4 +21,14 @@ if ENV_ID not in registry:
         max_episode_steps=LandingParams().max_steps,
     )
 
-__all__ = ["ENV_ID", "LandingParams", "__version__"]
+
+def __getattr__(name: str):
+    # ``uavland.load_policy`` without importing the agents (the policy itself is numpy only).
+    if name == "load_policy":
+        from uavland.policy import load_policy
+
+        return load_policy
+    raise AttributeError(f"module 'uavland' has no attribute {name!r}")
+
+
+__all__ = ["ENV_ID", "LandingParams", "__version__", "load_policy"]

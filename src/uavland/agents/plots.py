@@ -64,9 +64,7 @@ def plot_run(directory: str | Path, flights: int = 8, seed: int = 1) -> list[Pat
 
     params = fast.env_params(config)
     starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), flights)
-    result, observations = evaluation.rollout(
-        run.jax_policy(policy.load_policy(directory)), params, starts, True
-    )
+    result, observations = run.fly(policy.load_policy(directory), params, starts, record_trajectory=True)
     observations, lengths = np.asarray(observations), np.asarray(result.length)
     trajectories = [observations[: lengths[i] + 1, i] for i in range(flights)]
     summary = evaluation.summarize(result)

@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import json
 import time
+from functools import partial
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from uavland import evaluation
 from uavland import policy as deploy
 from uavland.agents import algorithm, checkpoint, fast, networks, results
 from uavland.agents.config import TrainConfig, from_dict, to_dict
@@ -53,6 +55,26 @@ def jax_policy(policy: deploy.Policy):
     """The same actor as a JAX function (for ``uavland.evaluation.rollout``)."""
     layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in policy.layers]
     return lambda obs: jnp.tanh(networks.mlp_apply(layers, obs))
+
+
+@partial(jax.jit, static_argnums=(3,))
+def _fly_actor(layers, params, starts, record: bool):
+    return evaluation.rollout(lambda obs: jnp.tanh(networks.mlp_apply(layers, obs)), params, starts, record)
+
+
+@partial(jax.jit, static_argnums=(0, 3))
+def _fly_fixed(policy, params, starts, record: bool):
+    return evaluation.rollout(policy, params, starts, record)
+
+
+def fly(policy, params, starts, record_trajectory: bool = False):
+    """``uavland.evaluation.rollout`` compiled once per policy kind and shape: a numpy ``Policy``
+    (its weights are arguments, so any trained actor of that size reuses the compilation) or a
+    hashable JAX policy (the baselines)."""
+    if isinstance(policy, deploy.Policy):
+        layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in policy.layers]
+        return _fly_actor(layers, params, starts, record_trajectory)
+    return _fly_fixed(policy, params, starts, record_trajectory)
 
 
 def save_policy(directory: Path, policy: deploy.Policy) -> None:

@@ -178,7 +178,7 @@ def evaluate_run(
     params = fast.env_params(config)
     starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), episodes)
     policies = {
-        config.algo: run.jax_policy(trained),
+        config.algo: trained,
         "zero-action": baselines.zero_action,
         "pd": baselines.PDLandingController(max_horizontal_speed=config.task.max_horizontal_speed),
     }
@@ -192,7 +192,7 @@ def evaluate_run(
     if platform_collision or randomization is not None:
         raise ValueError("--platform-collision and --randomization need --backend mujoco")
     return {
-        name: evaluation.summarize(evaluation.rollout(pol, params, starts)) for name, pol in policies.items()
+        name: evaluation.summarize(run.fly(pol, params, starts)) for name, pol in policies.items()
     }
 
 

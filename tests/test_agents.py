@@ -1,0 +1,162 @@
+"""The agents (issue 3): each learns, time limits bootstrap, runs are deterministic and resumable."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from agent_envs import ConstantReward, ReachOrigin, mean_return, time_limited
+
+from uavland.agents import algorithm, common, config, fast, general, networks, replay, results
+
+
+def small(algo: str, **train) -> config.TrainConfig:
+    """A small config for the tiny test envs (SB3's habit: small nets, short runs)."""
+    base = config.default_config(
+        algo,
+        **{
+            "episodes": 40,
+            "warmup_episodes": 2,
+            "updates_per_step": 1,
+            "num_envs": 1,
+            "eval_every": 1,
+            "buffer_size": 5000,
+            **train,
+        },
+    )
+    return dataclasses.replace(
+        base, agent=dataclasses.replace(base.agent, hidden_sizes=(32, 32), tau=0.02, actor_lr=1e-3)
+    )
+
+
+# ---- the shared parts ------------------------------------------------------------------------------
+
+
+def test_replay_buffer_keeps_valid_rows_in_order_and_wraps():
+    buffer = replay.init(5, 1, 1)
+
+    def rows(values):
+        v = jnp.asarray(values, jnp.float32)
+        return replay.Batch(v[:, None], v[:, None], v, v[:, None], v * 0)
+
+    buffer = replay.add(buffer, rows([1, 2, 3, 4]), jnp.array([True, False, True, True]))
+    assert int(buffer.size) == 3 and int(buffer.position) == 3
+    np.testing.assert_array_equal(buffer.data.reward[:3], [1, 3, 4])
+    buffer = replay.add(buffer, rows([5, 6, 7]), jnp.array([True, True, True]))
+    assert int(buffer.size) == 5 and int(buffer.position) == 1  # the oldest (1) was overwritten by 7
+    np.testing.assert_array_equal(buffer.data.reward, [7, 3, 4, 5, 6])
+    batch = replay.sample(buffer, jax.random.PRNGKey(0), 64)
+    assert set(np.asarray(batch.reward).tolist()) <= {3.0, 4.0, 5.0, 6.0, 7.0}
+
+
+def test_soft_update_and_alpha_schedule():
+    target, online = {"w": jnp.zeros(3)}, {"w": jnp.ones(3)}
+    np.testing.assert_allclose(common.soft_update(target, online, 0.25)["w"], 0.25)  # eqs. 8-9
+    alphas = [float(common.scheduled_alpha(0.2, 0.02, 100, jnp.asarray(u))) for u in (0, 50, 100, 500)]
+    np.testing.assert_allclose(alphas, [0.2, 0.11, 0.02, 0.02], rtol=1e-6)
+    assert float(common.scheduled_alpha(0.2, None, 0, jnp.asarray(10))) == pytest.approx(0.2)
+
+
+def test_squashed_gaussian_log_prob_matches_change_of_variables():
+    actor = networks.actor_init(jax.random.PRNGKey(0), 3, 2, (8,), gaussian=True)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (4, 3))
+    action, log_prob = networks.gaussian_sample(actor, obs, jax.random.PRNGKey(2))
+    mean, log_std = networks.gaussian_head(actor, obs)
+    u = jnp.arctanh(jnp.clip(action, -0.999999, 0.999999))
+    expected = jnp.sum(
+        jax.scipy.stats.norm.logpdf(u, mean, jnp.exp(log_std)) - jnp.log(1 - jnp.tanh(u) ** 2), -1
+    )
+    np.testing.assert_allclose(log_prob, expected, rtol=1e-3, atol=1e-3)
+    assert np.all(np.abs(np.asarray(networks.policy_action(actor, obs, gaussian=True))) <= 1)
+
+
+# ---- each algorithm learns a small task (SB3's test_performance habit) -----------------------------
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "sac-v"])
+def test_each_algorithm_learns_to_reach_the_origin(algo):
+    env = time_limited(ReachOrigin(), 10)
+    before = mean_return(lambda obs: np.zeros(1, np.float32), env)  # doing nothing: ~ -7.5
+    run = general.train_gym(env, small(algo))
+    after = mean_return(run.policy(), env)
+    assert before < -6.0
+    assert after > -1.5, f"{algo} reached {after:.2f} (zero action {before:.2f}, best ~ -0.4)"
+
+
+# ---- time limits: truncation bootstraps, termination does not (SB3 test_infinite_horizon) ---------
+
+
+def _q_of_visited_states(run) -> np.ndarray:
+    obs = jnp.eye(4, dtype=jnp.float32)
+    agent = run.agent
+    action = networks.policy_action(agent.actor, obs, algorithm(run.config.algo).GAUSSIAN_ACTOR)
+    return np.asarray(networks.q_values(agent.critics, obs, action)).mean(axis=0)
+
+
+def _bootstrap_config(algo: str) -> config.TrainConfig:
+    cfg = small(algo, episodes=60, updates_per_step=2)
+    agent = dataclasses.replace(cfg.agent, gamma=0.5, critic_lr=3e-3)
+    if algo == "sac":  # a negligible entropy bonus, so that Q is the plain discounted return
+        agent = dataclasses.replace(agent, learn_alpha=False, alpha=1e-4)
+    return dataclasses.replace(cfg, agent=agent)
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_truncation_bootstraps_so_q_approaches_one_over_one_minus_gamma(algo):
+    # Reward 1 forever, cut at 8 steps by a TimeLimit: Q must reach 1 / (1 - gamma) = 2. Without
+    # bootstrapping at the cut the last state of an episode would learn Q = 1 and the mean ~1.6.
+    run = general.train_gym(time_limited(ConstantReward(), 8), _bootstrap_config(algo))
+    np.testing.assert_allclose(_q_of_visited_states(run), 2.0, atol=0.2)
+
+
+def test_termination_does_not_bootstrap():
+    # Reward 1 then termination after 1 step (a touchdown): Q = 1, not 2.
+    run = general.train_gym(time_limited(ConstantReward(terminate_after=1), 8), _bootstrap_config("td3"))
+    assert _q_of_visited_states(run)[0] == pytest.approx(1.0, abs=0.15)
+
+
+# ---- the fast path ---------------------------------------------------------------------------------
+
+
+def test_fast_path_trains_several_seeds_in_one_vmapped_call():
+    cfg = config.default_config("td3", episodes=8, warmup_episodes=4, eval_episodes=10, buffer_size=2000)
+    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, hidden_sizes=(16,), batch_size=32))
+    out = jax.jit(jax.vmap(fast.make_train(cfg)))(jax.random.split(jax.random.PRNGKey(0), 2))
+    a, b = (jax.tree.map(lambda x, i=i: np.asarray(x[i]), out.logs) for i in range(2))
+    episodes_a = results.episode_records(a)
+    assert [e["episode"] for e in episodes_a] == list(range(1, 9))
+    assert all(1 <= e["length"] <= 40 for e in episodes_a)
+    assert episodes_a != results.episode_records(b)  # different seeds, different runs
+    evals = results.evaluation_records(a, cfg.eval_every)
+    assert [e["episode"] for e in evals] == [8] and evals[0]["episodes"] == 10
+    # Learning started after the 4 warm-up episodes: 1 round of 40 steps x 4 updates.
+    assert np.asarray(out.carry.agent.updates).tolist() == [160, 160]
+
+
+def test_episodes_to_solve_is_the_first_evaluation_meeting_spec_section_5():
+    rows = [
+        {"episode": 8, "success_rate": 1.0, "red_zone_rate": 0.5},
+        {"episode": 16, "success_rate": 0.94, "red_zone_rate": 0.9},
+        {"episode": 24, "success_rate": 0.95, "red_zone_rate": 0.8},
+        {"episode": 32, "success_rate": 1.0, "red_zone_rate": 1.0},
+    ]
+    assert results.episodes_to_solve(rows) == 24
+    assert results.episodes_to_solve(rows[:2]) is None
+
+
+def test_configs_reject_bad_values_with_the_valid_ones():
+    with pytest.raises(ValueError, match="multiple of eval_every=8"):
+        config.default_config("sac", episodes=100)
+    with pytest.raises(ValueError, match="algo must be one of"):
+        config.default_config("ppo")
+    with pytest.raises(KeyError, match="valid keys"):
+        config.from_dict({"algo": "td3", "agent": {"alpha": 0.1}})
+    values = config.apply_overrides(
+        {"algo": "sac"}, ["agent.batch_size=64", "num_envs=2", "task.descent_gain=1"]
+    )
+    cfg = config.from_dict({**values, "episodes": 16, "warmup_episodes": 2, "eval_every": 8})
+    assert (cfg.agent.batch_size, cfg.num_envs, cfg.task.descent_gain) == (64, 2, 1.0)
+    assert config.from_dict(config.to_dict(cfg)) == cfg

@@ -1,0 +1,172 @@
+"""Training runs in a folder (issue 3): SAC lands, same seed same result, checkpoints and resume,
+the deployment formats. One SAC run on the embedded simulator is shared by the tests here."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from uavland.agents import checkpoint, config, fast, run
+from uavland.cli.agent_commands import evaluate_run
+from uavland.cli.main import main
+
+#: The CI run: SAC with the default hyperparameters, on the default task, for 64 episodes.
+CI_EPISODES = 64
+
+
+def ci_config(**changes) -> config.TrainConfig:
+    return config.default_config("sac", episodes=CI_EPISODES, **changes)
+
+
+@pytest.fixture(scope="module")
+def sac_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sac") / "run"
+    run.train(ci_config(), out, progress=False)
+    return out
+
+
+def arrays(path: Path) -> dict[str, np.ndarray]:
+    return checkpoint.read_npz(path)[0]
+
+
+def assert_same_arrays(a: Path, b: Path) -> None:
+    x, y = arrays(a), arrays(b)
+    assert x.keys() == y.keys()
+    for name in x:
+        np.testing.assert_array_equal(x[name], y[name], err_msg=name)
+
+
+def test_sac_lands_on_the_paper_task(sac_run):
+    table = evaluate_run(sac_run, episodes=100, seed=1)  # starts the training never evaluated on
+    assert table["sac"]["success_rate"] >= 0.9, table["sac"]
+    assert table["sac"]["success_rate"] > table["zero-action"]["success_rate"] + 0.3
+    summary = json.loads((sac_run / run.SUMMARY).read_text())
+    assert summary["episodes"] == CI_EPISODES
+    rows = [json.loads(line) for line in (sac_run / "episodes.jsonl").read_text().splitlines()]
+    assert [r["episode"] for r in rows] == list(range(1, CI_EPISODES + 1))
+
+
+def test_same_seed_same_result_bit_for_bit(sac_run, tmp_path):
+    run.train(ci_config(), tmp_path / "again", progress=False)
+    assert_same_arrays(sac_run / run.CHECKPOINT, tmp_path / "again" / run.CHECKPOINT)
+    assert (sac_run / "episodes.jsonl").read_text() == (tmp_path / "again" / "episodes.jsonl").read_text()
+
+
+def test_resume_after_an_interruption_continues_bit_for_bit(sac_run, tmp_path):
+    out = tmp_path / "resumed"
+    run.train(ci_config(), out, progress=False, stop_after_blocks=3)
+    # What a kill mid-block leaves behind: a half-written log line and a temporary file.
+    with open(out / "episodes.jsonl", "a") as f:
+        f.write('{"episode": 25, "episode_ret')
+    (out / ".checkpoint.npz.tmp").write_bytes(b"partial")
+    run.train(None, out, resume=True, progress=False)
+    assert_same_arrays(sac_run / run.CHECKPOINT, out / run.CHECKPOINT)
+    assert (sac_run / "episodes.jsonl").read_text() == (out / "episodes.jsonl").read_text()
+    assert (sac_run / "evaluations.jsonl").read_text() == (out / "evaluations.jsonl").read_text()
+
+
+def test_save_load_round_trip_gives_identical_actions(sac_run):
+    cfg = run.read_config(sac_run)
+    template = fast.init_compiled(cfg, jax.random.PRNGKey(cfg.seed))
+    carry, meta = checkpoint.load(sac_run / run.CHECKPOINT, template)
+    assert meta["episodes_done"] == CI_EPISODES and meta["algo"] == "sac"
+    obs = np.random.default_rng(0).uniform(-3, 3, (50, 6)).astype(np.float32)
+    from uavland import load_policy
+
+    deployed = load_policy(sac_run)
+    np.testing.assert_allclose(deployed(obs), np.asarray(fast.policy_fn(cfg, carry.agent)(obs)), atol=1e-6)
+    np.testing.assert_allclose(deployed(obs[0]), deployed(obs)[0], atol=1e-7)
+
+
+def test_atomic_checkpoint_write_survives_a_crash_mid_write(sac_run, tmp_path, monkeypatch):
+    path = tmp_path / "checkpoint.npz"
+    checkpoint.save(path, {"a": np.arange(3)}, {"n": 1})
+
+    def crash(*args):
+        raise KeyboardInterrupt  # the process dies between writing the temporary file and renaming it
+
+    monkeypatch.setattr(os, "replace", crash)
+    with pytest.raises(KeyboardInterrupt):
+        checkpoint.save(path, {"a": np.arange(3) * 10}, {"n": 2})
+    monkeypatch.undo()
+    data, meta = checkpoint.read_npz(path)
+    assert meta["n"] == 1 and data["['a']"].tolist() == [0, 1, 2]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz"]
+
+
+def test_corrupt_or_mismatched_checkpoints_give_clear_errors(sac_run, tmp_path):
+    cfg = run.read_config(sac_run)
+    good = (sac_run / run.CHECKPOINT).read_bytes()
+    (tmp_path / "cut.npz").write_bytes(good[: len(good) // 2])
+    template = fast.init_compiled(cfg, jax.random.PRNGKey(0))
+    with pytest.raises(checkpoint.CheckpointError, match="corrupt or truncated"):
+        checkpoint.load(tmp_path / "cut.npz", template)
+    other = config.default_config("td3", episodes=CI_EPISODES)
+    with pytest.raises(checkpoint.CheckpointError, match="does not fit this run"):
+        checkpoint.load(sac_run / run.CHECKPOINT, fast.init_compiled(other, jax.random.PRNGKey(0)))
+    # A run folder whose config.json no longer matches its checkpoint.
+    folder = tmp_path / "edited"
+    folder.mkdir()
+    (folder / run.CHECKPOINT).write_bytes(good)
+    edited = {**config.to_dict(cfg), "eval_seed": 7}
+    (folder / run.CONFIG).write_text(json.dumps(edited))
+    with pytest.raises(checkpoint.CheckpointError, match=r"different config: \['eval_seed'\]"):
+        run.train(None, folder, resume=True, progress=False)
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        run.train(cfg, sac_run, progress=False)
+
+
+def test_cli_eval_plot_and_onnx_export(sac_run, tmp_path, capsys):
+    assert main(["eval", str(sac_run)]) == 0  # 100 starts of seed 1: the compilation of the test above
+    out = capsys.readouterr().out
+    assert "sac" in out and "zero-action" in out and "pd" in out
+    assert json.loads((sac_run / "eval.json").read_text())["results"]["pd"]["success_rate"] == 1.0
+    assert main(["plot", str(sac_run)]) == 0
+    for name in ("reward.png", "reward.svg", "flights.png", "flights.svg"):
+        assert (sac_run / name).stat().st_size > 1000
+    onnx_file = tmp_path / "actor.onnx"
+    assert main(["export", str(sac_run), "--onnx", str(onnx_file)]) == 0
+    ort = pytest.importorskip("onnxruntime")
+    from uavland import load_policy
+
+    obs = np.random.default_rng(1).uniform(-3, 3, (64, 6)).astype(np.float32)
+    session = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"])
+    np.testing.assert_allclose(session.run(["action"], {"obs": obs})[0], load_policy(sac_run)(obs), atol=1e-5)
+    assert main(["train", "--algo", "sac", "--episodes", "12", "--out", str(tmp_path / "x")]) == 2
+    assert "multiple of eval_every=8" in capsys.readouterr().err
+
+
+def test_train_resumes_after_sigkill(sac_run, tmp_path):
+    """`uavland train` killed with SIGKILL after its first checkpoint resumes to the same result as
+    the uninterrupted run (the fixture, same config)."""
+    cli = [sys.executable, "-m", "uavland.cli.main", "train"]
+    # The second process reuses the first one's compilation (the same executable, so the same bits).
+    env = {
+        **os.environ,
+        "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "jax-cache"),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+    }
+    killed = tmp_path / "killed"
+    args = ["--algo", "sac", "--episodes", str(CI_EPISODES), "--out", str(killed), "--no-progress"]
+    proc = subprocess.Popen([*cli, *args], env=env)
+    try:
+        deadline = time.monotonic() + 600
+        while not (killed / run.CHECKPOINT).exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    done = checkpoint.read_npz(killed / run.CHECKPOINT)[1]["blocks_done"]
+    assert done < CI_EPISODES // 8, "the run finished before it was killed: nothing was resumed"
+    subprocess.run([*cli, "--resume", str(killed), "--no-progress"], check=True, env=env, timeout=600)
+    assert_same_arrays(sac_run / run.CHECKPOINT, killed / run.CHECKPOINT)
+    assert (sac_run / "episodes.jsonl").read_text() == (killed / "episodes.jsonl").read_text()
