@@ -321,13 +321,34 @@ def test_training_through_ros_then_vehicle_loss_saves_checkpoint(ros_master, tmp
     assert len((out / "episodes.jsonl").read_text().splitlines()) >= 6
 
 
-def test_vehicle_stops_then_restarts(ros_master):
+def test_two_vehicles_at_once_then_one_stops_and_restarts(ros_master, lockstep_sim):
+    from uavland.backends.embedded import EmbeddedBackend
+    from uavland.baselines import PDLandingController
     from uavland.envs.gym_env import LandingEnv
 
     ns = "/uav2/mavros"
     sim = SimNodeProcess(ros_master, ns, "lockstep").start()
     env = LandingEnv(backend="ros", backend_options=dict(namespace=ns, clock="lockstep", timeout=1.0))
     try:
+        # Two vehicles fly at once from two threads of one process: each one's episode is its own,
+        # exactly the embedded simulator's.
+        pd, starts = PDLandingController(), {"/uav1/mavros": [1.0, 2.0, 3.0], ns: [-2.0, -1.0, 3.0]}
+        teleport = dict(clock="lockstep", reset="teleport")
+        envs = {n: LandingEnv(backend="ros", backend_options=dict(namespace=n, **teleport)) for n in starts}
+        flown = {}
+        threads = [threading.Thread(target=lambda n=n: flown.update({n: run_episode(envs[n], starts[n], pd)}))
+                   for n in starts]  # fmt: skip
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60)
+        for n, e in envs.items():
+            e.close()
+            expected = run_episode(LandingEnv(backend=EmbeddedBackend()), starts[n], pd)
+            assert len(flown[n]) == len(expected)
+            for got, want in zip(flown[n][1:], expected[1:], strict=True):
+                np.testing.assert_array_equal(got[0], want[0])
+
         env.reset(options={"start": [0.0, 1.0, 3.0]})
         env.step(np.zeros(2, np.float32))
         sim.kill()  # the vehicle stops publishing mid-episode
