@@ -125,8 +125,10 @@ def time_sentence(data: dict[str, Any]) -> str:
     machine = data.get("machine", {})
     where = (f" on {machine['executor']} workers ({machine['workers']}; the driver's machine has "
              f"{machine['cpus']} cores)" if machine else "")
+    cpu = f", {data['cpu_s'] / 60:.1f} CPU-min of work in the training calls" if data.get("cpu_s") else ""
     return (f"The sweep trained {episodes} episodes in all ({len(learners)} learning algorithm(s)) in "
-            f"{data['wall_clock_s'] / 60:.1f} min of wall clock{where}. The paper's "
+            f"{data['wall_clock_s'] / 60:.1f} min of wall clock{where}"
+            + cpu + ". The paper's "
             f"Gazebo ran in real time at 10 Hz: up to {episode_s:.0f} s per episode, so the same training "
             f"would have flown for up to {episodes * episode_s / 3600:.1f} h there, one run after another.")
 

@@ -85,6 +85,8 @@ class RunResult:
     worker: str = ""
     #: The full configuration it trained with (the agents' TrainConfig as a dict), to rerun it.
     config: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: CPU seconds of that call (all threads of its process): the work, whatever else ran on the machine.
+    cpu_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -114,7 +116,7 @@ def _train_reference(policy: Callable, seeds, schedule: Schedule, options: dict)
     fly = jax.jit(lambda s: evaluation.rollout(policy, params, s))
     results = []
     for seed in seeds:
-        began = time.perf_counter()
+        began, cpu = time.perf_counter(), time.process_time()
         # Training episodes flown in batches of the evaluation's size: one compilation, not two.
         chunks = -(-schedule.episodes // schedule.eval_episodes)
         n = chunks * schedule.eval_episodes
@@ -126,7 +128,8 @@ def _train_reference(policy: Callable, seeds, schedule: Schedule, options: dict)
         evals = [{**once, "episode": e} for e in schedule.eval_points()]
         wall = time.perf_counter() - began
         described = {"policy": getattr(policy, "__name__", repr(policy))}  # a function, or the PD's gains
-        results.append(RunResult("", seed, returns.tolist(), evals, wall, 1, _worker(), described))
+        cpu = time.process_time() - cpu
+        results.append(RunResult("", seed, returns.tolist(), evals, wall, 1, _worker(), described, cpu))
     return results
 
 
@@ -175,16 +178,16 @@ def _train_agent(algo: str, seeds, schedule: Schedule, options: dict) -> list[Ru
 
     config = agent_config(algo, schedule, options)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seeds, dtype=jnp.uint32))
-    began = time.perf_counter()
+    began, cpu = time.perf_counter(), time.process_time()
     out = jax.block_until_ready(jax.jit(jax.vmap(fast.make_train(config)))(keys))
-    wall = time.perf_counter() - began
+    wall, cpu = time.perf_counter() - began, time.process_time() - cpu
     results = []
     for i, seed in enumerate(seeds):
         logs = jax.tree.map(lambda x, i=i: np.asarray(x[i]), out.logs)
         returns = [r["episode_return"] for r in agent_logs.episode_records(logs)]
         evals = agent_logs.evaluation_records(logs, config.eval_every)
         run_config = {**agents_config.to_dict(config), "seed": seed}
-        results.append(RunResult("", seed, returns, evals, wall, len(seeds), _worker(), run_config))
+        results.append(RunResult("", seed, returns, evals, wall, len(seeds), _worker(), run_config, cpu))
     return results
 
 

@@ -285,7 +285,7 @@ def sweep(
     failures: list[dict[str, Any]] = []
     if (out / "failures.json").exists():
         failures = json.loads((out / "failures.json").read_text())
-    began = time.perf_counter()
+    began, cpu_s = time.perf_counter(), 0.0
     workers = workers or default_workers()
     if ray_address:
         executor = RayExecutor(ray_address)
@@ -343,6 +343,7 @@ def sweep(
                     path.parent.mkdir(parents=True, exist_ok=True)
                     results.write_json(path, run)
                 progress.finish(call.label, len(finished))
+                cpu_s += finished[0].get("cpu_s", 0.0)  # one call's CPU time, shared by its seeds
                 fill()
                 show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
     finally:
@@ -353,8 +354,9 @@ def sweep(
     runs = [RunResult.from_dict(json.loads(run_path(out, a, s).read_text()))
             for a in config.algos for s in config.seeds if run_path(out, a, s).exists()]  # fmt: skip
     earlier = out / "results.json"
-    previous = results.load(earlier)["wall_clock_s"] if resume and earlier.exists() else 0.0
-    data = results.build(runs, config.to_dict(), previous + wall, failures)
+    previous = results.load(earlier) if resume and earlier.exists() else {}
+    data = results.build(runs, config.to_dict(), previous.get("wall_clock_s", 0.0) + wall, failures)
+    data["cpu_s"] = previous.get("cpu_s", 0.0) + cpu_s
     data["complete"] = len(runs) == total
     data["machine"] = {"executor": "ray" if ray_address else "local", "workers": executor.workers,
                        "cpus": os.cpu_count()}  # fmt: skip
