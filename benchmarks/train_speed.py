@@ -69,6 +69,7 @@ def _sb3_actor_layers(model, algo: str) -> list[dict]:
 
 def train_sb3(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict:
     import gymnasium as gym
+    import torch
     from stable_baselines3 import SAC, TD3
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
@@ -97,6 +98,7 @@ def train_sb3(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict:
                     return False
             return self.episodes < max_episodes
 
+    torch.set_num_threads(1)  # two cores: torch's threads and XLA's otherwise fight over them
     start = time.perf_counter()
     env = gym.make(uavland.ENV_ID)
     if algo == "sac":

@@ -121,7 +121,7 @@ def test_corrupt_or_mismatched_checkpoints_give_clear_errors(sac_run, tmp_path):
     (folder / run.CONFIG).write_text(json.dumps(edited))
     with pytest.raises(checkpoint.CheckpointError, match=r"different config: \['eval_seed'\]"):
         run.train(None, folder, resume=True, progress=False)
-    with pytest.raises(FileExistsError, match="already holds a run"):
+    with pytest.raises(ValueError, match="already holds a run"):
         run.train(cfg, sac_run, progress=False)
 
 
