@@ -22,16 +22,16 @@ from uavland.task.landing import LandingParams
 class AgentConfig:
     """What every agent shares."""
 
-    #: Hidden layers of actor and critics (ReLU). SB3 and CleanRL use (256, 256); (64, 64) trains
-    #: the landing task as well and updates ~4x faster on 2 CPU cores (measured; SPEC section 4).
+    #: Hidden layers of actor and critics (ReLU). SB3 and CleanRL use (256, 256); (64, 64) updates
+    #: ~5x faster on 2 CPU cores (SPEC section 4: ~1000/s against ~200/s) and TD3 solves with it.
     hidden_sizes: tuple[int, ...] = (64, 64)
     gamma: float = 0.99  #: discount (SB3, CleanRL)
     tau: float = 0.005  #: soft-update rate of target networks, eqs. 8-9 (SB3, CleanRL)
     batch_size: int = 256  #: SB3 SAC/TD3, CleanRL
     actor_lr: float = 3e-4  #: Adam (SB3 SAC, CleanRL)
-    critic_lr: float = 1e-3  #: Adam. SB3 SAC 3e-4, SB3 TD3 1e-3; 1e-3 solves sooner here (measured)
-    #: Multiplies rewards before they enter the buffer. The landing task pays ~30 per step and
-    #: up to 200 at touchdown; 0.1 keeps Q near O(100) (measured: faster than 1.0 for SAC).
+    critic_lr: float = 1e-3  #: Adam: SB3 TD3 (SB3 SAC 3e-4: no better for SAC here, docs/agents.md)
+    #: Multiplies rewards before they enter the buffer (the landing task pays ~30 per step and up
+    #: to 200 at touchdown). 0.1 measured slower than 1.0 for SAC (docs/agents.md, "Tuning").
     reward_scale: float = 1.0
 
 
@@ -68,9 +68,8 @@ class SACConfig(AgentConfig):
 class SACVConfig(AgentConfig):
     """SAC as the paper writes it: twin Q, a V network with a soft-updated target V, fixed alpha."""
 
-    alpha: float = (
-        0.2  #: entropy weight, eq. 14 (Haarnoja et al. 2018a used reward scaling instead; SB3 0.2 when fixed)
-    )
+    #: Entropy weight, eq. 14 (CleanRL's fixed alpha; Haarnoja et al. 2018a scaled rewards instead).
+    alpha: float = 0.2
     value_lr: float = 3e-4  #: Adam for V (Haarnoja et al. 2018a: 3e-4 for all networks)
     #: Schedule of alpha (the paper's suggested annealing): linear to ``alpha_end`` over
     #: ``alpha_decay_updates`` updates. None means constant.
@@ -95,9 +94,7 @@ class TrainConfig:
     algo: str = "sac"
     agent: AgentConfig = field(default_factory=SACConfig)
     episodes: int = 200  #: training episodes in all (a multiple of ``eval_every``)
-    num_envs: int = (
-        4  #: vehicles per round (measured: fewer rounds of more vehicles learn slower per episode)
-    )
+    num_envs: int = 4  #: vehicles flown side by side in a round
     #: Episodes flown with uniform random actions before learning starts (SB3 learning_starts=100
     #: steps is ~3 episodes here). A multiple of ``num_envs``.
     warmup_episodes: int = 4

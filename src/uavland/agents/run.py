@@ -123,9 +123,7 @@ def train(
         if config is None:
             raise ValueError("train() needs a config unless resume=True")
         if (out / CHECKPOINT).exists() or (out / CONFIG).exists():
-            raise ValueError(
-                f"{str(out)!r} already holds a run: resume it (--resume) or pick a new --out"
-            )
+            raise ValueError(f"{str(out)!r} already holds a run: resume it (--resume) or pick a new --out")
         out.mkdir(parents=True, exist_ok=True)
         checkpoint.atomic_write_bytes(out / CONFIG, json.dumps(to_dict(config), indent=2).encode())
 
