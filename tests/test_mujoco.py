@@ -205,3 +205,27 @@ def test_transfer_evaluation_gives_the_embedded_measures_on_the_nominal_vehicle(
     assert np.abs(a.distance_to_center - transferred.distance_to_center).max() > 1e-3
     with pytest.raises(ValueError, match="pass key="):
         evaluate_on_backend(pd, fleet, starts, randomization=windy)
+
+
+def test_eval_command_on_mujoco_measures_the_run_and_the_baselines(tmp_path, capsys):
+    """``uavland eval DIR --backend mujoco``: a run folder's policy (here a random actor in the
+    run's file formats) and the baselines, measured on MuJoCo, written beside eval.json."""
+    import json
+
+    from uavland import policy as deploy
+    from uavland.agents import config, run
+    from uavland.cli import main
+
+    rng = np.random.default_rng(0)
+    layers = [(rng.normal(0, 0.3, (6, 16)), np.zeros(16)), (rng.normal(0, 0.3, (16, 2)), np.zeros(2))]
+    cfg = config.default_config("sac")
+    (tmp_path / run.CONFIG).write_text(json.dumps(config.to_dict(cfg)))
+    run.save_policy(tmp_path, deploy.Policy(layers, {"format": deploy.FORMAT, "algo": "sac"}))
+    argv = ["eval", str(tmp_path), "--episodes", "4", "--backend", "mujoco", "--platform-collision", "--json"]
+    assert main.main(argv) == 0
+    results = json.loads(capsys.readouterr().out)
+    assert set(results) == {"sac", "zero-action", "pd"}
+    assert results["pd"]["success_rate"] == 1.0 and results["pd"]["episodes"] == 4
+    assert results["pd"]["peak_platform_force"] > 0
+    assert json.loads((tmp_path / "eval_mujoco.json").read_text())["results"] == results
+    assert main.main(["eval", str(tmp_path), "--randomization", "robust"]) == 2  # needs --backend mujoco
