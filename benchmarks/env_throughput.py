@@ -146,35 +146,36 @@ def main(argv: list[str] | None = None) -> None:
     rows: list[tuple[str, float, int, float]] = []
     measure = dict(seconds=args.seconds, repeats=args.repeats)
 
-    runs = [(f'gym.make("{uavland.ENV_ID}")', 1, gym_runner(gym.make(uavland.ENV_ID)))]
-    runs += [(f"make_vec num_envs={n}", n, vector_runner(n)) for n in args.batches]
-    runs += [(f"vmap control_step N={n}", n, control_step_runner(n)) for n in args.batches]
-    runs += [(f"vmap functional.step N={n}", n, functional_step_runner(n)) for n in args.batches]
+    # Each runner is built right before it is timed (not all up front), and the peer is timed
+    # right after the single environment, so that the two see the same load.
     big = max(args.batches)
-    runs.append(
-        (
-            f"vmap control_step N={big}, params as argument",
-            big,
-            control_step_runner(big, params_as_argument=True),
-        )
-    )
-    for name, n, run in runs:
-        rows.append((name, median_rate(run, n, **measure), substeps, control_dt))
-
+    runs = [(f'gym.make("{uavland.ENV_ID}")', 1, lambda: gym_runner(gym.make(uavland.ENV_ID)))]
+    runs += [(f"make_vec num_envs={n}", n, functools.partial(vector_runner, n)) for n in args.batches]
+    runs += [(f"vmap control_step N={n}", n, functools.partial(control_step_runner, n)) for n in args.batches]
+    runs += [
+        (f"vmap functional.step N={n}", n, functools.partial(functional_step_runner, n)) for n in args.batches
+    ]
+    runs += [(f"vmap control_step N={big}, params as argument", big,
+              functools.partial(control_step_runner, big, params_as_argument=True))]  # fmt: skip
+    load_before = os.getloadavg()[0]
     peer = None if args.no_peer else peer_env()
     peer_rate = None
+    for i, (name, n, make_runner) in enumerate(runs):
+        rows.append((name, median_rate(make_runner(), n, **measure), substeps, control_dt))
+        if i == 0 and peer is not None:
+            peer_rate = median_rate(gym_runner(peer), 1, **measure)
+            # PyFlyt: physics at 240 Hz, its agent step is env_step_ratio aviary steps of
+            # updates_per_step physics steps each (1/40 s of flight for QuadX-Hover-v4).
+            aviary = peer.unwrapped.env
+            peer_substeps = peer.unwrapped.env_step_ratio * aviary.updates_per_step
+            peer_row = (PEER_ID, peer_rate, peer_substeps, peer_substeps / aviary.physics_hz)
     if peer is not None:
-        peer_rate = median_rate(gym_runner(peer), 1, **measure)
-        # PyFlyt: physics at 240 Hz, its agent step is env_step_ratio aviary steps of
-        # updates_per_step physics steps each (1/40 s of flight for QuadX-Hover-v4).
-        aviary = peer.unwrapped.env
-        peer_substeps = peer.unwrapped.env_step_ratio * aviary.updates_per_step
-        peer_dt = peer_substeps / aviary.physics_hz
-        rows.append((PEER_ID, peer_rate, peer_substeps, peer_dt))
+        rows.append(peer_row)
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; jax {jax.__version__} "
-          f"{jax.default_backend()}; median of {args.repeats} x ~{args.seconds} s")  # fmt: skip
+          f"1-min load average {load_before:.2f} at start, {os.getloadavg()[0]:.2f} at end; "
+          f"jax {jax.__version__} {jax.default_backend()}; "
+          f"median of {args.repeats} x ~{args.seconds} s")  # fmt: skip
     header = f"{'what':<44} {'agent steps/s':>14} {'substeps/s':>14} {'sim s/s':>10} {'x peer':>8}"
     print(header)
     print("-" * len(header))
