@@ -18,11 +18,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from uavland.backends.base import Backend
-from uavland.backends.mujoco.sim import MujocoFleet
+from uavland.backends.mujoco.sim import MujocoBackend, MujocoFleet
 from uavland.evaluation import Episodes
 from uavland.task import landing
 from uavland.task import randomization as dr
 from uavland.vehicle.iris import IrisParams
+
+#: Task fields the MuJoCo scene is built from (``model.build_mjcf``).
+_SCENE_FIELDS = ("platform_center", "platform_half_size", "red_half_size", "gear_height")
 
 
 @functools.lru_cache(maxsize=8)
@@ -85,23 +88,35 @@ def evaluate_on_backend(
     chunks of its size; another ``Backend`` one at a time. With ``randomization`` (needs ``key``),
     each episode draws its vehicle (``MujocoFleet`` only), wind and observation noise.
     ``on_substep(fleet)`` runs after every physics step (``MujocoFleet`` only; videos use it)."""
-    task = task or landing.LandingParams()
     r = randomization or dr.OFF
     starts = np.asarray(starts, np.float64)
     if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
         raise ValueError(f"starts must be a finite (n, 3) array of world positions, got shape {starts.shape}")
     if r.enabled and key is None:
         raise ValueError("randomization is on: pass key= to draw the episodes' conditions")
-    if r.vehicle and not isinstance(backend, MujocoFleet):
-        raise ValueError(f"vehicle randomisation needs a MujocoFleet, got {type(backend).__name__}")
+    if isinstance(backend, MujocoBackend):
+        backend = backend.fleet
     fleet = backend if isinstance(backend, MujocoFleet) else _OneByOne(backend)
+    if not isinstance(fleet, MujocoFleet):
+        for wanted, what in ((r.vehicle, "vehicle randomisation"), (record_impact, "record_impact"),
+                             (on_substep is not None, "on_substep")):  # fmt: skip
+            if wanted:
+                raise ValueError(f"{what} needs a MujocoFleet or MujocoBackend, got {type(backend).__name__}")
+    elif record_impact and not fleet.platform_collision:
+        raise ValueError("record_impact needs platform_collision=True")
+    task = task or getattr(fleet, "task", None) or landing.LandingParams()
+    if isinstance(fleet, MujocoFleet) and any(
+        getattr(task, name) != getattr(fleet.task, name) for name in _SCENE_FIELDS
+    ):
+        raise ValueError(
+            f"the task's {list(_SCENE_FIELDS)} differ from the MuJoCo scene's: build the fleet with "
+            f"MujocoFleet(task=...) for this task"
+        )
     keys = jax.random.split(key, len(starts)) if r.enabled else [None] * len(starts)
     chunks = [
         _fly(policy, fleet, starts[i : i + fleet.n], keys[i : i + fleet.n], task, r, on_substep)
         for i in range(0, len(starts), fleet.n)
     ]
-    if record_impact and not getattr(fleet, "platform_collision", False):
-        raise ValueError("record_impact needs a MujocoFleet with platform_collision=True")
     episodes = jax.tree.map(lambda *parts: np.concatenate(parts), *[c[0] for c in chunks])
     out = [episodes]
     if record_trajectory:
