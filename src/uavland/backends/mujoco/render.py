@@ -68,10 +68,9 @@ class FrameRecorder:
         view: str = "chase",
         shadows: bool = False,
     ):
-        substeps_per_frame = 1.0 / (fps * fleet.sim.physics_dt)
-        if fps <= 0 or substeps_per_frame < 1:
+        if not 0 < fps <= 1 / fleet.sim.physics_dt:
             raise ValueError(f"fps must be in (0, {1 / fleet.sim.physics_dt:.0f}], got {fps}")
-        self.every = round(substeps_per_frame)
+        self.every = round(1.0 / (fps * fleet.sim.physics_dt))  # physics steps per frame
         self.fleet, self.fps, self.shadows = fleet, fps, shadows
         self.renderer = mujoco.Renderer(fleet.model, height=height, width=width)
         self.camera = camera(fleet, view)
