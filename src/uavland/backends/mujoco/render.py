@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import jax
 import mujoco
 import numpy as np
 
 from uavland.backends.mujoco.sim import MujocoFleet
+from uavland.backends.mujoco.transfer import evaluate_on_backend
 
 #: Seconds of the last frame held after each landing.
 HOLD_SECONDS = 0.6
@@ -104,6 +106,14 @@ class FrameRecorder:
         self.renderer.close()
 
 
+def _outcome(episode) -> str:
+    if episode.red_zone[0]:
+        return "red zone"
+    if episode.landed[0]:
+        return "on the platform"
+    return "beside the platform" if episode.touchdown[0] else "no touchdown in time"
+
+
 def _caption(frame: np.ndarray, text: str) -> np.ndarray:
     from PIL import Image, ImageDraw
 
@@ -123,14 +133,9 @@ def render_landings(
     fps: int = 25,
     view: str = "chase",
     shadows: bool = False,
-    names: list[str] | None = None,
 ):
     """Fly one evaluation episode of ``policy`` from each start on MuJoCo and film them one after
     another. Returns ``(frames, Episodes)``: RGB (height, width, 3) uint8 frames at ``fps``."""
-    import jax
-
-    from uavland.backends.mujoco.transfer import evaluate_on_backend
-
     fleet = fleet or MujocoFleet(1)
     if fleet.n != 1:
         raise ValueError(f"render_landings films one vehicle at a time; got a fleet of {fleet.n}")
@@ -144,9 +149,7 @@ def render_landings(
             recorder.hold(0.3)
             episode = evaluate_on_backend(policy, fleet, start[None], task=fleet.task, on_substep=recorder)
             episodes.append(episode)
-            outcome = "red zone" if episode.red_zone[0] else "platform" if episode.landed[0] else "missed"
-            label = f"{names[i]}: " if names else ""
-            recorder.hold(caption=f"{label}episode {i + 1}: {outcome}, touchdown "
+            recorder.hold(caption=f"episode {i + 1}: {_outcome(episode)}, touchdown "
                                   f"{float(episode.touchdown_speed[0]):.2f} m/s, "
                                   f"{float(episode.distance_to_center[0]):.2f} m from centre")  # fmt: skip
     finally:
