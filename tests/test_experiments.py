@@ -278,6 +278,8 @@ def test_agent_seeds_train_in_one_call_on_the_schedule():
     assert len(a.episode_returns) == 8 and [e["episode"] for e in a.evaluations] == [4, 8]
     assert a.episode_returns != b.episode_returns  # the seeds are different runs
     assert set(results.EVAL_KEYS) <= set(a.evaluations[0])
+    again, _ = train_seeds("ddpg", [0, 1], schedule, small)  # compiled once, run twice
+    assert again.episode_returns == a.episode_returns and again.evaluations == a.evaluations
 
 
 def test_grid_adds_one_variant_per_value_and_each_trains_with_its_options(tmp_path):

@@ -12,6 +12,7 @@ start positions shared by every algorithm and seed, so every run is judged on th
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import socket
@@ -171,15 +172,23 @@ def agent_config(algo: str, schedule: Schedule, options: dict[str, Any]):
     return config
 
 
+@functools.lru_cache(maxsize=8)
+def _compiled_train(config):
+    """All seeds of one config in one compiled call; configs are hashable, so a second call with
+    the same config (a retry, a resume in the same process) does not compile again."""
+    from uavland.agents import fast
+
+    return jax.jit(jax.vmap(fast.make_train(config)))
+
+
 def _train_agent(algo: str, seeds, schedule: Schedule, options: dict) -> list[RunResult]:
     from uavland.agents import config as agents_config
-    from uavland.agents import fast
     from uavland.agents import results as agent_logs
 
     config = agent_config(algo, schedule, options)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seeds, dtype=jnp.uint32))
     began, cpu = time.perf_counter(), time.process_time()
-    out = jax.block_until_ready(jax.jit(jax.vmap(fast.make_train(config)))(keys))
+    out = jax.block_until_ready(_compiled_train(config)(keys))
     wall, cpu = time.perf_counter() - began, time.process_time() - cpu
     results = []
     for i, seed in enumerate(seeds):
