@@ -9,6 +9,9 @@ DEFAULT_ALGOS = "ddpg,td3,sac-v,sac,sac-anneal"
 
 
 def add_parser(sub) -> None:
+    from uavland.experiments.schedule import Schedule
+
+    default = Schedule()
     p = sub.add_parser(
         "compare",
         help="train several algorithms x seeds under identical conditions; results.json, figures, REPORT.md",
@@ -18,17 +21,21 @@ def add_parser(sub) -> None:
     p.add_argument("--algos", default=DEFAULT_ALGOS,
                    help=f"comma-separated algorithms (default {DEFAULT_ALGOS}); also pd, zero (references) "
                    "or package.module:function")  # fmt: skip
-    p.add_argument("--episodes", type=int, default=1200, help="training episodes per run (default 1200)")
+    p.add_argument("--episodes", type=int, default=default.episodes,
+                   help=f"training episodes per run (default {default.episodes})")  # fmt: skip
     p.add_argument("--seeds", type=int, default=5, help="seeds per algorithm: 0..N-1 (default 5)")
-    p.add_argument("--eval-every", type=int, default=None, help="episodes between evaluations (default 20)")
-    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default 100)")
+    p.add_argument("--eval-every", type=int, default=None,
+                   help=f"episodes between evaluations (default {default.eval_every})")  # fmt: skip
+    p.add_argument("--eval-episodes", type=int, default=None,
+                   help=f"episodes per evaluation (default {default.eval_episodes})")  # fmt: skip
     p.add_argument("--out", help="output directory (new)")
     p.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR: skip finished runs")
     p.add_argument("--report", metavar="DIR",
                    help="only redraw the figures and REPORT.md of DIR from its results.json")  # fmt: skip
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--seeds-per-call", type=int, default=0,
-                   help="seeds of one algorithm trained in one compiled call (default 0: all)")
+                   help="seeds of one algorithm trained in one compiled call (default 0: all, except that "
+                   "learners left over when they do not divide among the workers are split across them)")
     p.add_argument("--retries", type=int, default=2, help="resubmissions of a failed call (default 2)")
     p.add_argument("--ray-address", default=None,
                    help="run the calls as tasks on this Ray cluster ('auto' or host:port); "
@@ -57,7 +64,7 @@ def _parse_value(raw: str):
 
 
 def build_config(args):
-    from uavland.experiments.runs import Schedule
+    from uavland.experiments.schedule import Schedule
     from uavland.experiments.sweep import SweepConfig
 
     algos = [a.strip() for a in args.algos.split(",") if a.strip()]

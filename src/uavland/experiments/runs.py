@@ -26,32 +26,7 @@ import numpy as np
 
 from uavland import baselines, evaluation
 from uavland.envs import functional
-
-
-@dataclasses.dataclass(frozen=True)
-class Schedule:
-    """How long each run trains and when it is evaluated."""
-
-    #: Training episodes per run (the paper trained for more than 1000).
-    episodes: int = 1200
-    #: Evaluate after every this many training episodes: the resolution of episodes to solve
-    #: (20 of 1200 is under 2%; each evaluation costs eval_episodes episodes, not trained on).
-    eval_every: int = 20
-    #: Deterministic evaluation episodes each time (SPEC section 5: >= 100 for episodes to solve).
-    eval_episodes: int = 100
-    #: Key of the evaluation starts: every evaluation, seed and algorithm flies the same ones.
-    eval_seed: int = 0
-
-    def __post_init__(self):
-        for name in ("episodes", "eval_every", "eval_episodes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.episodes % self.eval_every:
-            raise ValueError(f"episodes={self.episodes} must be a multiple of eval_every={self.eval_every}")
-
-    def eval_points(self) -> list[int]:
-        """Training episodes done at each evaluation: eval_every, 2*eval_every, ..., episodes."""
-        return list(range(self.eval_every, self.episodes + 1, self.eval_every))
+from uavland.experiments.schedule import Schedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -233,9 +208,11 @@ def resolve(algo: str) -> Callable[..., list[RunResult]]:
 
 
 def train_seeds(
-    algo: str, seeds, schedule: Schedule = Schedule(), options: dict | None = None
+    algo: str, seeds, schedule: Schedule | None = None, options: dict | None = None
 ) -> list[RunResult]:
-    """Train ``algo`` once per seed under ``schedule``; one ``RunResult`` per seed, in order."""
+    """Train ``algo`` once per seed under ``schedule`` (default ``Schedule()``); one ``RunResult``
+    per seed, in order."""
+    schedule = schedule or Schedule()
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("train_seeds needs at least one seed")
