@@ -41,20 +41,30 @@ def train_ours(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict
     cfg = agent_config.default_config(algo, episodes=max_episodes, seed=seed, eval_every=eval_every)
     start = time.perf_counter()
     carry = fast.init_compiled(cfg, jax.random.PRNGKey(seed))
-    solved_at, solve_wall, steady = None, None, []
+    solved_at, solve_wall, landed_at, steady = None, None, None, []
     for block in range(cfg.blocks):
         t0 = time.perf_counter()
         carry, log = fast.block_compiled(cfg, carry)
         row = results.evaluation_records([log], cfg.eval_every, first_block=block)[0]  # waits for the block
         if block > 0:
             steady.append(time.perf_counter() - t0)
+        if landed_at is None and row["success_rate"] >= results.SOLVE_SUCCESS:
+            landed_at = row["episode"]
         if results.solved(row):
             solved_at, solve_wall = row["episode"], time.perf_counter() - start
             break
+    total = time.perf_counter() - start
     rounds_per_block = cfg.rounds_per_block
     updates_per_block = rounds_per_block * cfg.task.max_steps * cfg.updates_per_step
     ups = updates_per_block / statistics.median(steady) if steady else float("nan")
-    return {"episodes_to_solve": solved_at, "wall_to_solve_s": solve_wall, "updates_per_s": ups}
+    return {
+        "episodes_to_solve": solved_at,
+        "wall_to_solve_s": solve_wall,
+        "updates_per_s": ups,
+        "episodes_to_land": landed_at,
+        "episodes_run": row["episode"],
+        "wall_run_s": total,
+    }
 
 
 def _sb3_actor_layers(model, algo: str) -> list[dict]:
@@ -84,7 +94,7 @@ def train_sb3(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict:
         def __init__(self):
             super().__init__()
             self.episodes, self.eval_time, self.solved_at, self.solve_wall = 0, 0.0, None, None
-            self.updates_start = None
+            self.landed_at = None
 
         def _on_step(self) -> bool:
             self.episodes += int(np.sum(self.locals["dones"]))
@@ -92,6 +102,8 @@ def train_sb3(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict:
                 t0 = time.perf_counter()
                 row = evaluation.summarize(fly(_sb3_actor_layers(self.model, algo)))
                 self.eval_time += time.perf_counter() - t0
+                if self.landed_at is None and row["success_rate"] >= results.SOLVE_SUCCESS:
+                    self.landed_at = self.episodes
                 if results.solved(row):
                     self.solved_at = self.episodes
                     self.solve_wall = time.perf_counter() - start - self.eval_time
@@ -114,6 +126,9 @@ def train_sb3(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict:
         "episodes_to_solve": callback.solved_at,
         "wall_to_solve_s": callback.solve_wall,
         "updates_per_s": updates / train_time,
+        "episodes_to_land": callback.landed_at,
+        "episodes_run": callback.episodes,
+        "wall_run_s": train_time,
     }
 
 
@@ -135,7 +150,8 @@ def main() -> None:
     rows = []
     print(
         f"{'algo':<6}{'impl':<6}{'seed':>5}{'episodes to solve':>19}"
-        f"{'wall to solve (s)':>19}{'updates/s':>11}"
+        f"{'wall to solve (s)':>19}{'updates/s':>11}{'to 95% success':>16}"
+        f"{'episodes run':>14}{'wall (s)':>10}"
     )
     for algo in args.algos:
         for impl in args.impls:
@@ -144,7 +160,8 @@ def main() -> None:
                 rows.append({"algo": algo, "impl": impl, "seed": seed, **r})
                 print(
                     f"{algo:<6}{impl:<6}{seed:>5}{fmt(r['episodes_to_solve'], 'd'):>19}"
-                    f"{fmt(r['wall_to_solve_s'], '.1f'):>19}{fmt(r['updates_per_s'], '.0f'):>11}",
+                    f"{fmt(r['wall_to_solve_s'], '.1f'):>19}{fmt(r['updates_per_s'], '.0f'):>11}"
+                    f"{fmt(r['episodes_to_land'], 'd'):>16}{r['episodes_run']:>14d}{r['wall_run_s']:>10.1f}",
                     flush=True,
                 )
     print("\nmedians (unsolved runs count as not solved; wall and episodes over solved runs)")
@@ -165,6 +182,18 @@ def main() -> None:
                 f"wall {fmt(m['wall'], '.1f'):>7} s  updates/s {fmt(m['ups'], '.0f'):>6}"
             )
     for algo in args.algos:
+        per_episode = {
+            impl: statistics.median(
+                [r["wall_run_s"] / r["episodes_run"] for r in rows if r["algo"] == algo and r["impl"] == impl]
+            )
+            for impl in args.impls
+        }
+        if len(per_episode) == 2:
+            print(
+                f"{algo}: wall-clock per training episode, SB3 / ours = "
+                f"{per_episode['sb3'] / per_episode['ours']:.1f}x "
+                f"({per_episode['sb3']:.2f} s / {per_episode['ours']:.3f} s, compilation included in ours)"
+            )
         ours, sb3 = medians.get((algo, "ours")), medians.get((algo, "sb3"))
         if ours and sb3 and ours["wall"] and sb3["wall"]:
             print(f"{algo}: SB3 / ours wall-clock to solve = {sb3['wall'] / ours['wall']:.1f}x")
