@@ -38,7 +38,7 @@ def test_batched_step_equals_single_steps():
     venv = gym.make_vec(uavland.ENV_ID, num_envs=n)
     vobs, _ = venv.reset(seed=0, options={"start": starts})
     singles = [gym.make(uavland.ENV_ID) for _ in range(n)]
-    sobs = [e.reset(options={"start": s})[0] for e, s in zip(singles, starts)]
+    sobs = [e.reset(options={"start": s})[0] for e, s in zip(singles, starts, strict=True)]
     np.testing.assert_allclose(vobs, np.stack(sobs), atol=1e-6)
     done = np.zeros(n, bool)
     for t in range(actions.shape[0]):
@@ -97,3 +97,14 @@ def test_render_gives_an_rgb_picture_of_the_flight():
     frame = env.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
     assert frame.std() > 0  # not a blank image
+
+
+@pytest.mark.parametrize("randomization, differ", [(None, False), ("robust", True)])
+def test_vector_env_domain_randomisation(randomization, differ):
+    """With randomisation each sub-env flies its own vehicle and wind; without, all are alike."""
+    venv = gym.make_vec(uavland.ENV_ID, num_envs=3, randomization=randomization)
+    venv.reset(seed=0, options={"start": np.tile([[0.0, 0.0, 3.0]], (3, 1)).astype(np.float32)})
+    for _ in range(10):
+        obs, *_ = venv.step(np.zeros((3, 2), np.float32))
+    assert np.all(np.isfinite(obs))
+    assert (not np.allclose(obs[0], obs[1])) == differ

@@ -61,7 +61,7 @@ def test_reward_is_the_difference_of_eq3_shapings(env, policy):
     act = (lambda o: rng.uniform(-1, 1, 2)) if policy == "random" else PDLandingController()
     observations, actions, rewards, *_ = run(env, act, start=[0.3, -0.2, 3.0])
     previous = shaping_eq3(observations[0], (0.0, 0.0), 0.0)
-    for obs, action, reward in zip(observations[1:], actions, rewards):
+    for obs, action, reward in zip(observations[1:], actions, rewards, strict=True):
         value = shaping_eq3(obs, action, expected_c(obs))
         assert reward == pytest.approx(value - previous, abs=1e-3)
         previous = value

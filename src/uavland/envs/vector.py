@@ -27,6 +27,7 @@ from uavland.envs.gym_env import (
     task_params,
 )
 from uavland.task import landing
+from uavland.task import randomization as dr
 
 
 def _select(flag, new, old):
@@ -37,7 +38,10 @@ def _reset_all(params, keys, starts):
     next_keys, keys = jax.vmap(jax.random.split, out_axes=1)(keys)
     default = jax.vmap(lambda k: landing.sample_start(params.task, k))(keys)
     starts = jnp.where(jnp.isnan(starts), default, starts)
-    states, obs = jax.vmap(lambda s: functional.reset_to(params, s))(starts)
+    # The same key draws the episode's conditions when randomisation is on, as functional.reset does.
+    condition_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
+    key_or_none = condition_keys if params.randomization.enabled else None
+    states, obs = jax.vmap(lambda s, k: functional.reset_to(params, s, k))(starts, key_or_none)
     return states, obs, next_keys
 
 
@@ -69,16 +73,20 @@ class LandingVectorEnv(VectorEnv):
         num_envs: int = 1,
         task: landing.LandingParams | dict | None = None,
         max_episode_steps: int | None = None,
+        randomization: dr.Randomization | dict | str | None = None,
         **task_options,
     ):
         """``max_episode_steps`` (passed by ``gymnasium.make_vec`` from the registration) sets
-        the task's ``max_steps``: the time limit is the task's own, not a wrapper's."""
+        the task's ``max_steps``: the time limit is the task's own, not a wrapper's.
+        ``randomization`` is per-episode domain randomisation, as for ``LandingEnv``."""
         if max_episode_steps is not None:
             task_options["max_steps"] = int(max_episode_steps)
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
-        self.params = functional.EnvParams(task=task_params(task, task_options))
+        self.params = functional.EnvParams(
+            task=task_params(task, task_options), randomization=dr.from_options(randomization)
+        )
         self.single_observation_space = observation_space()
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
