@@ -105,4 +105,4 @@ def test_ground_stops_a_fall():
 
 def test_control_dt_must_be_a_multiple_of_physics_dt():
     with pytest.raises(ValueError, match="whole multiple"):
-        embedded.SimParams(physics_dt=0.003).substeps
+        _ = embedded.SimParams(physics_dt=0.003).substeps

@@ -108,11 +108,10 @@ def test_default_starts_hover_at_3m_within_the_documented_square(env):
 
 
 def test_same_seed_gives_the_same_episode(env):
-    rng = lambda: np.random.default_rng(7)  # noqa: E731
     runs = []
     for _ in range(2):
-        r = rng()
-        runs.append(run(env, lambda o: r.uniform(-1, 1, 2), seed=11))
+        rng = np.random.default_rng(7)
+        runs.append(run(env, lambda o, rng=rng: rng.uniform(-1, 1, 2), seed=11))
     np.testing.assert_array_equal(np.stack(runs[0][0]), np.stack(runs[1][0]))
     assert runs[0][2] == runs[1][2]
 

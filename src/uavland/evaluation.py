@@ -6,7 +6,7 @@ one compiled call; ``summarize`` turns the episodes' end states into the measure
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp

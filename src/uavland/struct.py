@@ -9,7 +9,8 @@ use them for anything that decides array shapes or loop lengths.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, TypeVar
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import jax
 

@@ -6,7 +6,9 @@ import json
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("baselines", help="evaluate the zero-action and PD baselines on the embedded simulator")
+    p = sub.add_parser(
+        "baselines", help="evaluate the zero-action and PD baselines on the embedded simulator"
+    )
     p.add_argument("--episodes", type=int, default=1000, help="default starts to fly (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start positions")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -27,7 +29,10 @@ def run_baselines(args) -> int:
         "zero-action": baselines.zero_action,
         "pd": baselines.PDLandingController(max_horizontal_speed=params.task.max_horizontal_speed),
     }
-    results = {name: evaluation.summarize(evaluation.rollout(pol, params, starts)) for name, pol in policies.items()}
+    results = {
+        name: evaluation.summarize(evaluation.rollout(policy, params, starts))
+        for name, policy in policies.items()
+    }
     if args.json:
         print(json.dumps(results, indent=2))
     else:
