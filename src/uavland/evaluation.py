@@ -61,7 +61,8 @@ def rollout(
         )  # fmt: skip
         return episodes, jnp.concatenate([obs[None], observations])
 
-    episodes, observations = jax.vmap(one)(starts)
+    # Compiled here so eager callers do not pay op-by-op dispatch (4x slower); inlined under an outer jit.
+    episodes, observations = jax.jit(jax.vmap(one))(starts)
     if record_trajectory:
         return episodes, jnp.swapaxes(observations, 0, 1)
     return episodes
