@@ -51,12 +51,6 @@ def to_policy(config: TrainConfig, agent, episodes: int) -> deploy.Policy:
     return deploy.Policy(layers, meta)
 
 
-def jax_policy(policy: deploy.Policy):
-    """The same actor as a JAX function (for ``uavland.evaluation.rollout``)."""
-    layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in policy.layers]
-    return lambda obs: jnp.tanh(networks.mlp_apply(layers, obs))
-
-
 @partial(jax.jit, static_argnums=(3,))
 def _fly_actor(layers, params, starts, record: bool):
     return evaluation.rollout(lambda obs: jnp.tanh(networks.mlp_apply(layers, obs)), params, starts, record)
