@@ -15,7 +15,10 @@ def add_parser(sub) -> None:
         "--algo", choices=ALGOS, default=None, help="algorithm (default sac, or the config file's)"
     )
     p.add_argument(
-        "--episodes", type=int, default=None, help="training episodes (a multiple of eval_every, default 8)"
+        "--episodes",
+        type=int,
+        default=None,
+        help="training episodes (default 200; a multiple of eval_every, whose default is 8)",
     )
     p.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
     p.add_argument(
@@ -191,9 +194,7 @@ def evaluate_run(
         return evaluate_on_mujoco(policies, starts, config.task, platform_collision, conditions, seed)
     if platform_collision or randomization is not None:
         raise ValueError("--platform-collision and --randomization need --backend mujoco")
-    return {
-        name: evaluation.summarize(run.fly(pol, params, starts)) for name, pol in policies.items()
-    }
+    return {name: evaluation.summarize(run.fly(pol, params, starts)) for name, pol in policies.items()}
 
 
 def run_eval(args) -> int:
