@@ -72,6 +72,19 @@ def test_resume_after_an_interruption_continues_bit_for_bit(sac_run, tmp_path):
     assert_same_arrays(sac_run / run.CHECKPOINT, out / run.CHECKPOINT)
     assert (sac_run / "episodes.jsonl").read_text() == (out / "episodes.jsonl").read_text()
     assert (sac_run / "evaluations.jsonl").read_text() == (out / "evaluations.jsonl").read_text()
+    assert_same_arrays(sac_run / "best_policy.npz", out / "best_policy.npz")
+
+
+def test_the_best_evaluated_policy_is_kept_beside_the_last(sac_run):
+    from uavland import load_policy
+
+    evaluations = [json.loads(line) for line in (sac_run / "evaluations.jsonl").read_text().splitlines()]
+    scores = [run.evaluation_score(e) for e in evaluations]
+    best = evaluations[int(np.argmax(scores))]  # argmax: the earliest of equal scores
+    kept = load_policy(sac_run, best=True)
+    assert kept.meta["episodes"] == best["episode"]
+    if best["episode"] == CI_EPISODES:
+        assert_same_arrays(sac_run / "best_policy.npz", sac_run / "policy.npz")
 
 
 def test_save_load_round_trip_gives_identical_actions(sac_run):

@@ -21,6 +21,8 @@ import numpy as np
 
 FORMAT = "uavland-policy-1"
 FILENAME = "policy.npz"
+#: The policy of the best periodic evaluation so far (``uavland train`` keeps it beside the last).
+BEST_FILENAME = "best_policy.npz"
 META_KEY = "__meta__"
 
 
@@ -79,10 +81,11 @@ class Policy:
         Path(path).write_bytes(model.SerializeToString())
 
 
-def load_policy(path: str | Path) -> Policy:
-    """The policy in a run folder (``DIR/policy.npz``) or in a ``policy.npz`` file."""
+def load_policy(path: str | Path, best: bool = False) -> Policy:
+    """The policy in a run folder (``DIR/policy.npz``, the last one trained; with ``best=True``
+    ``DIR/best_policy.npz``, the one with the best periodic evaluation) or in a policy file."""
     path = Path(path)
-    file = path / FILENAME if path.is_dir() else path
+    file = path / (BEST_FILENAME if best else FILENAME) if path.is_dir() else path
     if not file.is_file():
         raise FileNotFoundError(
             f"no policy at {str(file)!r}: pass a folder written by `uavland train` or its {FILENAME}"

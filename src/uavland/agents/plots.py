@@ -40,8 +40,10 @@ def reward_figure(episodes: list[dict], algo: str):
     return fig
 
 
-def plot_run(directory: str | Path, flights: int = 8, seed: int = 1) -> list[Path]:
-    """Write ``reward.{png,svg}`` and ``flights.{png,svg}`` into the run folder; return their paths."""
+def plot_run(directory: str | Path, flights: int = 8, seed: int = 1, best: bool = False) -> list[Path]:
+    """Write ``reward.{png,svg}`` and ``flights.{png,svg}`` into the run folder; return their paths.
+
+    The flights are the last policy's, or with ``best`` the best-evaluated one's."""
     import jax
     import matplotlib.pyplot as plt
 
@@ -64,12 +66,14 @@ def plot_run(directory: str | Path, flights: int = 8, seed: int = 1) -> list[Pat
 
     params = fast.env_params(config)
     starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), flights)
-    result, observations = run.fly(policy.load_policy(directory), params, starts, record_trajectory=True)
+    flown = policy.load_policy(directory, best=best)
+    result, observations = run.fly(flown, params, starts, record_trajectory=True)
     observations, lengths = np.asarray(observations), np.asarray(result.length)
     trajectories = [observations[: lengths[i] + 1, i] for i in range(flights)]
     summary = evaluation.summarize(result)
     title = (
-        f"{config.algo.upper()}: {flights} flights, {summary['success_rate']:.0%} on the platform, "
+        f"{config.algo.upper()}{' (best)' if best else ''} after {flown.meta.get('episodes', '?')} episodes: "
+        f"{flights} flights, {summary['success_rate']:.0%} on the platform, "
         f"{summary['red_zone_rate']:.0%} on red"
     )
     fig = plotting.flight_figure(trajectories, config.task, title=title)

@@ -5,6 +5,7 @@ Folder layout (``DIR``)::
     config.json        the TrainConfig (written once, read back by --resume)
     checkpoint.npz     carry after the last finished block (agent, optimisers, replay, RNG key)
     policy.npz         the deterministic actor for ``uavland.load_policy`` (numpy only)
+    best_policy.npz    the actor at the best periodic evaluation so far (``load_policy(DIR, best=True)``)
     episodes.jsonl     one line per training episode      (uavland.agents.logging)
     evaluations.jsonl  one line per periodic evaluation
     metrics.jsonl      update metrics per block
@@ -71,10 +72,14 @@ def fly(policy, params, starts, record_trajectory: bool = False):
     return _fly_fixed(policy, params, starts, record_trajectory)
 
 
-def save_policy(directory: Path, policy: deploy.Policy) -> None:
-    checkpoint.atomic_write_bytes(
-        directory / deploy.FILENAME, checkpoint.npz_bytes(policy.arrays(), policy.meta)
-    )
+def save_policy(directory: Path, policy: deploy.Policy, filename: str = deploy.FILENAME) -> None:
+    checkpoint.atomic_write_bytes(directory / filename, checkpoint.npz_bytes(policy.arrays(), policy.meta))
+
+
+def evaluation_score(evaluation_row: dict) -> float:
+    """How good a periodic evaluation is, for keeping the best policy: success plus red-zone rate
+    (SPEC section 5 asks for both), so red-zone landings count beyond merely landing."""
+    return evaluation_row["success_rate"] + evaluation_row["red_zone_rate"]
 
 
 def read_config(directory: str | Path) -> TrainConfig:
@@ -122,11 +127,12 @@ def train(
         checkpoint.atomic_write_bytes(out / CONFIG, json.dumps(to_dict(config), indent=2).encode())
 
     carry = fast.init_compiled(config, jax.random.PRNGKey(config.seed))
-    blocks_done, elapsed_before = 0, 0.0
+    blocks_done, elapsed_before, best_score = 0, 0.0, -1.0
     if resume and (out / CHECKPOINT).exists():
         carry, meta = checkpoint.load(out / CHECKPOINT, carry)
         _check_same_run(meta["config"], config, out / CHECKPOINT)
         blocks_done, elapsed_before = int(meta["blocks_done"]), float(meta.get("wall_clock_s", 0.0))
+        best_score = float(meta.get("best_score", -1.0))
     if blocks_done > config.blocks:
         raise ValueError(
             f"the run already has {blocks_done * config.eval_every} episodes, "
@@ -151,9 +157,13 @@ def train(
             }
             logger.log(episodes_rows, eval_rows, [{"episode": (block + 1) * config.eval_every, **metrics}])
             done = (block + 1) * config.eval_every
-            save_policy(out, to_policy(config, carry.agent, done))
+            trained = to_policy(config, carry.agent, done)
+            save_policy(out, trained)
+            if evaluation_score(eval_rows[0]) > best_score:  # strictly better: the earliest best wins
+                best_score = evaluation_score(eval_rows[0])
+                save_policy(out, trained, deploy.BEST_FILENAME)
             meta = {"algo": config.algo, "config": to_dict(config), "blocks_done": block + 1,
-                    "episodes_done": done,
+                    "episodes_done": done, "best_score": best_score,
                     "wall_clock_s": elapsed_before + time.perf_counter() - start}  # fmt: skip
             checkpoint.save(out / CHECKPOINT, carry, meta)
             if bar is not None:

@@ -90,6 +90,7 @@ def add_parser(sub) -> None:
     p.add_argument("dir", type=Path, help="run folder written by `uavland train`")
     p.add_argument("--flights", type=int, default=8, help="evaluation flights to draw (default 8)")
     p.add_argument("--seed", type=int, default=1, help="seed of the flights' start positions")
+    p.add_argument("--best", action="store_true", help="fly the best-evaluated policy, not the last")
     p.set_defaults(func=run_plot)
 
     p = sub.add_parser("export", help="write a trained actor as ONNX")
@@ -180,8 +181,11 @@ def evaluate_run(
     trained = policy.load_policy(directory)
     params = fast.env_params(config)
     starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), episodes)
-    policies = {
-        config.algo: trained,
+    policies = {config.algo: trained}
+    if (directory / policy.BEST_FILENAME).is_file():
+        # Chosen on the training evaluations' starts (seed 0); measured here on others: unbiased.
+        policies[f"{config.algo} (best)"] = policy.load_policy(directory, best=True)
+    policies |= {
         "zero-action": baselines.zero_action,
         "pd": baselines.PDLandingController(max_horizontal_speed=config.task.max_horizontal_speed),
     }
@@ -189,7 +193,6 @@ def evaluate_run(
         from uavland.backends.mujoco.transfer import evaluate_on_mujoco
         from uavland.task.randomization import from_options
 
-        policies[config.algo] = trained  # numpy: no JAX dispatch per step
         conditions = from_options(randomization)
         return evaluate_on_mujoco(policies, starts, config.task, platform_collision, conditions, seed)
     if platform_collision or randomization is not None:
@@ -214,7 +217,7 @@ def run_eval(args) -> int:
 def run_plot(args) -> int:
     from uavland.agents import plots
 
-    for path in plots.plot_run(args.dir, flights=args.flights, seed=args.seed):
+    for path in plots.plot_run(args.dir, flights=args.flights, seed=args.seed, best=args.best):
         print(path)
     return 0
 
@@ -237,6 +240,6 @@ def run_demo(args) -> int:
     results = evaluate_run(args.out, 100, 1)
     (args.out / EVAL_FILE).write_text(json.dumps({"episodes": 100, "seed": 1, "results": results}, indent=2))
     print(evaluation.format_table(results))
-    for path in plots.plot_run(args.out, flights=8, seed=1):
+    for path in plots.plot_run(args.out, flights=8, seed=1, best=True):
         print(path)
     return 0
