@@ -15,6 +15,9 @@ from pathlib import Path
 
 import pytest
 
+# Ray >= 2.61 starts clusters, and connects drivers, with token authentication unless told
+# otherwise, and reads the mode when it is imported; the private loopback cluster here needs none.
+os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 ray = pytest.importorskip("ray", reason="Ray is the optional 'ray' extra: pip install 'uavland[ray]'")
 
 from uavland.experiments import sweep  # noqa: E402
