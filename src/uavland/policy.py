@@ -81,6 +81,18 @@ class Policy:
         Path(path).write_bytes(model.SerializeToString())
 
 
+def read_npz(file: str | Path) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and the ``__meta__`` JSON document of a uavland ``.npz`` (policy or checkpoint),
+    read without pickle. Raises ``ValueError`` naming the cause if the file is not one."""
+    try:
+        with np.load(file, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+        meta = json.loads(arrays.pop(META_KEY).tobytes().decode())
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, UnicodeDecodeError) as err:
+        raise ValueError(f"{type(err).__name__}: {err}") from err
+    return arrays, meta
+
+
 def load_policy(path: str | Path, best: bool = False) -> Policy:
     """The policy in a run folder (``DIR/policy.npz``, the last one trained; with ``best=True``
     ``DIR/best_policy.npz``, the one with the best periodic evaluation) or in a policy file."""
@@ -91,13 +103,9 @@ def load_policy(path: str | Path, best: bool = False) -> Policy:
             f"no policy at {str(file)!r}: pass a folder written by `uavland train` or its {FILENAME}"
         )
     try:
-        with np.load(file, allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in npz.files}
-        meta = json.loads(arrays.pop(META_KEY).tobytes().decode())
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, UnicodeDecodeError) as err:
-        raise ValueError(
-            f"policy file {str(file)!r} is corrupt or not a uavland policy ({type(err).__name__}: {err})"
-        ) from err
+        arrays, meta = read_npz(file)
+    except ValueError as err:
+        raise ValueError(f"policy file {str(file)!r} is corrupt or not a uavland policy ({err})") from err
     if meta.get("format") != FORMAT:
         raise ValueError(f"{str(file)!r} is not a {FORMAT} file (format {meta.get('format')!r})")
     n = len(arrays) // 2

@@ -14,15 +14,16 @@ import io
 import json
 import os
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
 
+from uavland import policy as policy_file
+
 FORMAT = "uavland-checkpoint-1"
-META_KEY = "__meta__"
+META_KEY = policy_file.META_KEY  # one layout for checkpoints and policies
 
 
 class CheckpointError(ValueError):
@@ -62,13 +63,9 @@ def read_npz(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {str(path)!r}")
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in npz.files}
-        meta = json.loads(arrays.pop(META_KEY).tobytes().decode())
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, UnicodeDecodeError) as err:
-        raise CheckpointError(
-            f"checkpoint {str(path)!r} is corrupt or truncated ({type(err).__name__}: {err})"
-        ) from err
+        arrays, meta = policy_file.read_npz(path)
+    except ValueError as err:
+        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or truncated ({err})") from err
     return arrays, meta
 
 
