@@ -24,10 +24,11 @@ class State:
     updates: jnp.ndarray  # () int32
 
 
-def init(config: DDPGConfig, key: jax.Array, obs_size: int, action_size: int) -> State:
+def init(config: DDPGConfig, key: jax.Array, obs_size: int, action_size: int, n_critics: int = 1) -> State:
+    """Actor and ``n_critics`` critics (TD3 reuses this with its twin critics), targets equal to them."""
     ka, kc = jax.random.split(key)
     actor = networks.actor_init(ka, obs_size, action_size, config.hidden_sizes, gaussian=False)
-    critics = networks.critics_init(kc, obs_size, action_size, config.hidden_sizes, n=1)
+    critics = networks.critics_init(kc, obs_size, action_size, config.hidden_sizes, n=n_critics)
     return State(
         actor, actor, critics, critics,
         common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from uavland.agents import common, networks
+from uavland.agents import common, ddpg, networks
 from uavland.agents.config import TD3Config
 from uavland.agents.ddpg import State, actor_loss, explore
 from uavland.agents.replay import Batch
@@ -21,14 +21,8 @@ __all__ = ["GAUSSIAN_ACTOR", "State", "explore", "init", "update"]
 
 
 def init(config: TD3Config, key: jax.Array, obs_size: int, action_size: int) -> State:
-    ka, kc = jax.random.split(key)
-    actor = networks.actor_init(ka, obs_size, action_size, config.hidden_sizes, gaussian=False)
-    critics = networks.critics_init(kc, obs_size, action_size, config.hidden_sizes, n=2)
-    return State(
-        actor, actor, critics, critics,
-        common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),
-        jnp.zeros((), jnp.int32),
-    )  # fmt: skip
+    """DDPG's state with twin critics (eqs. 10-11)."""
+    return ddpg.init(config, key, obs_size, action_size, n_critics=2)
 
 
 def critic_loss(critics, state: State, config: TD3Config, batch: Batch, key: jax.Array):
