@@ -136,6 +136,31 @@ def test_fast_path_trains_several_seeds_in_one_vmapped_call():
     assert np.asarray(out.carry.agent.updates).tolist() == [160, 160]
 
 
+def test_domain_randomised_training_keeps_nominal_evaluations():
+    """``randomization`` changes the training episodes (their vehicle, wind and sensor noise), not
+    the evaluation, which always flies the nominal vehicle from the same starts."""
+
+    def run(randomization):
+        cfg = config.default_config(
+            "td3", episodes=4, warmup_episodes=4, eval_every=4, eval_episodes=10, buffer_size=2000,
+            randomization=randomization,
+        )  # fmt: skip
+        cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, hidden_sizes=(16,)))
+        return jax.tree.map(np.asarray, jax.jit(fast.make_train(cfg))(jax.random.PRNGKey(0)).logs)
+
+    nominal, robust = run("off"), run("robust")
+    # Warm-up episodes fly the same random actions from the same starts: only the vehicle differs.
+    assert not np.array_equal(nominal.episodes.episode_return, robust.episodes.episode_return)
+    # No learning yet, so the same initial actor flies the same nominal evaluation.
+    np.testing.assert_array_equal(nominal.evaluation.episode_return, robust.evaluation.episode_return)
+    assert (
+        config.from_dict(config.to_dict(config.default_config("sac", randomization="harsh"))).randomization
+        == "harsh"
+    )
+    with pytest.raises(ValueError, match="robust"):
+        config.default_config("sac", randomization="stormy")
+
+
 def test_episodes_to_solve_is_the_first_evaluation_meeting_spec_section_5():
     rows = [
         {"episode": 8, "success_rate": 1.0, "red_zone_rate": 0.5},

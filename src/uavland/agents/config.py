@@ -109,8 +109,15 @@ class TrainConfig:
     buffer_size: int = 100_000  #: replay capacity, transitions (SB3 1e6; 100k holds > 2500 episodes here)
     seed: int = 0
     task: LandingParams = field(default_factory=LandingParams)
+    #: Domain randomisation of the training episodes: a preset of ``uavland.task.randomization``
+    #: ("off", "robust", "harsh"; docs/mujoco.md). Evaluations always fly the nominal vehicle.
+    randomization: str = "off"
 
     def __post_init__(self):
+        from uavland.task.randomization import PRESETS
+
+        if self.randomization not in PRESETS:
+            raise ValueError(f"randomization must be one of {sorted(PRESETS)}, got {self.randomization!r}")
         if self.algo not in AGENT_CONFIGS:
             raise ValueError(f"algo must be one of {sorted(AGENT_CONFIGS)}, got {self.algo!r}")
         if type(self.agent) is not AGENT_CONFIGS[self.algo]:
@@ -213,8 +220,9 @@ def from_dict(values: dict[str, Any]) -> TrainConfig:
         raise KeyError(
             f"unknown training key(s) {wrong}; valid keys: {sorted(valid | {'algo', 'agent', 'task'})}"
         )
+    randomization = str(values.pop("randomization", "off"))
     rest = {k: int(v) for k, v in values.items()}
-    return TrainConfig(algo=algo, agent=agent, task=task, **rest)
+    return TrainConfig(algo=algo, agent=agent, task=task, randomization=randomization, **rest)
 
 
 def load_file(path: str | Path) -> dict[str, Any]:

@@ -29,6 +29,7 @@ from uavland.agents.config import TrainConfig
 from uavland.envs import functional
 from uavland.struct import pytree_dataclass
 from uavland.task import landing
+from uavland.task.randomization import PRESETS
 
 
 @pytree_dataclass
@@ -67,7 +68,13 @@ class TrainOutput:
 
 
 def env_params(config: TrainConfig) -> functional.EnvParams:
+    """The nominal task: what every evaluation flies."""
     return functional.EnvParams(task=config.task)
+
+
+def training_env_params(config: TrainConfig) -> functional.EnvParams:
+    """The task of the training episodes, with the config's domain randomisation."""
+    return functional.EnvParams(task=config.task, randomization=PRESETS[config.randomization])
 
 
 def evaluation_starts(config: TrainConfig) -> jnp.ndarray:
@@ -107,7 +114,7 @@ def gradient_updates(config: TrainConfig, agent, buffer: replay.Buffer, key: jax
 def run_round(config: TrainConfig, carry: Carry) -> tuple[Carry, tuple[EpisodeLog, dict]]:
     """Fly ``num_envs`` episodes side by side, storing transitions and updating at every step."""
     algo = algorithm(config.algo)
-    params = env_params(config)
+    params = training_env_params(config)
     n, a_size = config.num_envs, landing.ACTION_SIZE
     key, k_reset, k_steps = jax.random.split(carry.key, 3)
     states, obs = jax.vmap(functional.reset, in_axes=(None, 0))(params, jax.random.split(k_reset, n))

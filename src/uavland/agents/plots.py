@@ -72,7 +72,8 @@ def plot_run(directory: str | Path, flights: int = 8, seed: int = 1, best: bool 
     trajectories = [observations[: lengths[i] + 1, i] for i in range(flights)]
     summary = evaluation.summarize(result)
     title = (
-        f"{config.algo.upper()}{' (best)' if best else ''} after {flown.meta.get('episodes', '?')} episodes:\n"
+        f"{config.algo.upper()}{' (best)' if best else ''} "
+        f"after {flown.meta.get('episodes', '?')} episodes:\n"
         f"{flights} flights, {summary['success_rate']:.0%} on the platform, "
         f"{summary['red_zone_rate']:.0%} on red"
     )
