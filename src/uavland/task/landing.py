@@ -34,7 +34,7 @@ class LandingParams:
     max_horizontal_speed: float = 3.0
     #: 1/s: vz_setpoint = -descent_gain * pz (the paper's a_z = alpha p_z). From pz = 2 (under
     #: PX4's 1.5 m/s sink limit at first) touchdown comes ~30 steps after release, leaving 10 of
-    #: the 40 as margin, at ~0.1-0.3 m/s: slow enough to be a landing, not a crash.
+    #: the 40 as margin, at ~0.1 m/s (`uavland baselines`): a landing, not a crash.
     descent_gain: float = 0.8
     #: m: height of the body origin above the landing-gear feet. Touchdown when pz <= this.
     gear_height: float = 0.1
