@@ -23,34 +23,18 @@ import argparse
 import functools
 import os
 import platform
-import statistics
-import time
 
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import median_rate
 
 import uavland
 from uavland.backends import embedded
 from uavland.envs import functional
 
 PEER_ID = "PyFlyt/QuadX-Hover-v4"
-
-
-def median_rate(run, steps_per_call: int, seconds: float, repeats: int) -> float:
-    """Median steps/s over ``repeats`` runs; ``run(n)`` does n calls and blocks until done."""
-    run(1)  # warm-up: compile, fill caches
-    t0 = time.perf_counter()
-    run(1)
-    per_call = max(time.perf_counter() - t0, 1e-7)
-    calls = max(1, int(seconds / per_call))
-    rates = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run(calls)
-        rates.append(calls * steps_per_call / (time.perf_counter() - t0))
-    return statistics.median(rates)
 
 
 def gym_runner(env: gym.Env, seed: int = 0):

@@ -22,32 +22,17 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
-import time
 
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
+from timing import median_rate
 
 import uavland
 from uavland.backends import embedded
 from uavland.backends.mujoco import MujocoFleet
 from uavland.baselines import PDLandingController
-
-
-def median_rate(run, steps_per_call: int, seconds: float, repeats: int) -> float:
-    """Median agent steps/s over ``repeats`` runs; ``run(n)`` does n calls and blocks."""
-    run(1)  # warm-up: compile
-    t0 = time.perf_counter()
-    run(1)
-    calls = max(1, int(seconds / max(time.perf_counter() - t0, 1e-7)))
-    rates = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run(calls)
-        rates.append(calls * steps_per_call / (time.perf_counter() - t0))
-    return statistics.median(rates)
 
 
 def starts(n: int) -> np.ndarray:

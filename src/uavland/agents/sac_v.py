@@ -10,9 +10,12 @@ import jax.numpy as jnp
 from uavland.agents import common, networks
 from uavland.agents.config import SACVConfig
 from uavland.agents.replay import Batch
+from uavland.agents.sac import explore  # the same squashed-Gaussian sample
 from uavland.struct import pytree_dataclass
 
 GAUSSIAN_ACTOR = True
+
+__all__ = ["GAUSSIAN_ACTOR", "State", "explore", "init", "update"]
 
 
 @pytree_dataclass
@@ -37,10 +40,6 @@ def init(config: SACVConfig, key: jax.Array, obs_size: int, action_size: int) ->
         common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),
         common.adam(config.value_lr).init(value), jnp.zeros((), jnp.int32),
     )  # fmt: skip
-
-
-def explore(config: SACVConfig, state: State, obs: jnp.ndarray, key: jax.Array) -> jnp.ndarray:
-    return networks.gaussian_sample(state.actor, obs, key)[0]
 
 
 def critic_loss(critics, state: State, config: SACVConfig, batch: Batch):
