@@ -464,13 +464,18 @@ class RosBackend:
 
         self._send("position", local_target)  # the sim-node jumps to the last position setpoint
         with self._cond:
-            before = self._counts["pose"]
+            before = self._counts["pose"], self._counts["velocity"]
         reply = self._call(topics.sim_name(self.ns, topics.SIM_TELEPORT), Trigger, {})
         if not reply.success:
             raise BackendError(f"sim-node at {self.ns} refused to teleport: {reply.message}")
         expected = local_target.astype(np.float32).astype(np.float64)  # the simulator's precision
-        self._wait(lambda: self._counts["pose"] > before and np.array_equal(self._pose[0], expected),
-                   f"{topics.name(self.ns, topics.POSE)} after teleport")  # fmt: skip
+
+        def arrived() -> bool:  # pose and velocity come on separate topics, in either order
+            return (self._counts["pose"] > before[0] and self._counts["velocity"] > before[1]
+                    and np.array_equal(self._pose[0], expected))  # fmt: skip
+
+        self._wait(arrived, f"{topics.name(self.ns, topics.POSE)} and "
+                   f"{topics.name(self.ns, topics.VELOCITY)} after teleport")  # fmt: skip
 
     def _refresh_platform(self) -> None:
         if self.platform_fixed is not None:
