@@ -118,6 +118,35 @@ def test_termination_does_not_bootstrap():
     assert _q_of_visited_states(run)[0] == pytest.approx(1.0, abs=0.15)
 
 
+# ---- the general path resumes -----------------------------------------------------------------------
+
+
+def test_general_path_resumes_bit_identically_from_a_saved_checkpoint(tmp_path):
+    """A run stopped after episode 7 and resumed from its checkpoint file (a fresh process would
+    do the same) ends exactly where the uninterrupted run ends: agent, buffer, key and episodes."""
+    from uavland.agents import checkpoint
+
+    cfg = small("sac", episodes=12, warmup_episodes=2)
+    env = time_limited(ReachOrigin(), 10)
+    saved = {}
+
+    def keep(state):
+        saved[int(state.episodes)] = state
+        checkpoint.save(tmp_path / f"ep{int(state.episodes)}.npz", state, {"algo": cfg.algo})
+
+    whole = general.train_gym(env, cfg, on_checkpoint=keep, checkpoint_every=7)
+    assert sorted(saved) == [7, 12]  # every 7 episodes and after the last
+    template = general.init_state(cfg, *general.spaces_of(env))
+    state, _ = checkpoint.load(tmp_path / "ep7.npz", template)
+    resumed = general.train_gym(time_limited(ReachOrigin(), 10), cfg, start=state)
+    assert [e["episode"] for e in resumed.episodes] == list(range(8, 13))
+    assert resumed.episodes == whole.episodes[7:]
+    for a, b in zip(jax.tree.leaves(whole.state), jax.tree.leaves(resumed.state), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="already has 12 episodes, more than episodes=8"):
+        general.train_gym(env, dataclasses.replace(cfg, episodes=8), start=saved[12])
+
+
 # ---- the fast path ---------------------------------------------------------------------------------
 
 

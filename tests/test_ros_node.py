@@ -273,9 +273,10 @@ def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim, tmp
         backend.close()
 
 
-def test_training_through_ros_then_vehicle_loss_saves_checkpoint(ros_master, tmp_path):
+def test_training_through_ros_then_vehicle_loss_saves_checkpoint_and_resumes(ros_master, tmp_path):
     """`uavland train --backend ros`: the agents' general path trains through ROS; when the vehicle stops
-    publishing, training saves its checkpoint and exits non-zero with the reason, in bounded time."""
+    publishing, training saves its checkpoint and exits non-zero with the reason, in bounded time;
+    `uavland train --resume DIR` goes on from that checkpoint once the vehicle is back."""
     pytest.importorskip("uavland.agents.general")
     import queue
 
@@ -317,8 +318,21 @@ def test_training_through_ros_then_vehicle_loss_saves_checkpoint(ros_master, tmp
 
     action = load_policy(out)(np.array([1.0, 0.0, 2.0, 0.0, 0.0, 0.0], np.float32))
     assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
-    assert (out / "agent_checkpoint.npz").is_file()
-    assert len((out / "episodes.jsonl").read_text().splitlines()) >= 6
+    from uavland.agents import checkpoint
+
+    _, meta = checkpoint.read_npz(out / "checkpoint.npz")
+    done = meta["episodes_done"]
+    assert done >= 6 and f"stopped after {done} episodes" in err
+    logged = [json.loads(x)["episode"] for x in (out / "episodes.jsonl").read_text().splitlines()]
+    assert logged == list(range(1, done + 1))  # the log matches the checkpoint
+
+    resume = [sys.executable, "-m", "uavland.cli.main", "train", "--resume", str(out), "--no-progress"]
+    with SimNodeProcess(ros_master, "/uav3/mavros", "lockstep"):  # the vehicle is back
+        again = subprocess.run(resume, env=env, capture_output=True, text=True, timeout=240)
+    assert again.returncode == 0, again.stderr
+    logged = [json.loads(x)["episode"] for x in (out / "episodes.jsonl").read_text().splitlines()]
+    assert logged == list(range(1, 17))  # episodes done+1..16 flown after the restart, none twice
+    assert checkpoint.read_npz(out / "checkpoint.npz")[1]["episodes_done"] == 16
 
 
 def test_two_vehicles_at_once_then_one_stops_and_restarts(ros_master, lockstep_sim):

@@ -9,6 +9,11 @@ rescaled to ``[low, high]`` (the buffer stores the normalised action). Bootstrap
 ``terminated`` only: an episode cut by a ``TimeLimit`` (``truncated``) bootstraps from its real
 last observation. Per environment step the agent makes ``config.updates_per_step`` updates.
 The fast path's ``num_envs``, ``eval_*`` and ``task`` fields are not used here.
+
+Resumable: everything training needs to go on (agent, replay buffer, RNG key, episodes done) is
+one pytree, ``GymState``, handed to ``on_checkpoint`` at episode ends; ``train_gym(...,
+start=state)`` continues from it. Every episode resets the env with a seed drawn from that key,
+so a resumed run on a deterministic env is bit-identical to one never interrupted.
 """
 
 from __future__ import annotations
@@ -25,14 +30,33 @@ import numpy as np
 
 from uavland.agents import algorithm, fast, networks, replay
 from uavland.agents.config import TrainConfig
+from uavland.struct import pytree_dataclass
+
+
+@pytree_dataclass
+class GymState:
+    """What the general path needs to go on: a checkpoint's content."""
+
+    agent: Any
+    buffer: replay.Buffer
+    key: jax.Array
+    episodes: jnp.ndarray  # () int32, episodes finished
+
+
+def init_state(config: TrainConfig, obs_size: int, action_size: int) -> GymState:
+    k_agent, key = jax.random.split(jax.random.PRNGKey(config.seed))
+    agent = algorithm(config.algo).init(config.agent, k_agent, obs_size, action_size)
+    buffer = replay.init(config.buffer_size, obs_size, action_size)
+    return GymState(agent, buffer, key, jnp.zeros((), jnp.int32))
 
 
 @dataclass
 class GymRun:
-    """The trained agent and one record per episode."""
+    """The trained agent, the state it was reached in, and one record per episode (this call's)."""
 
     config: TrainConfig
     agent: Any
+    state: GymState | None = None
     episodes: list[dict] = field(default_factory=list)
     action_low: np.ndarray | None = None
     action_high: np.ndarray | None = None
@@ -58,26 +82,50 @@ def _spaces(env: gym.Env) -> tuple[int, int, np.ndarray, np.ndarray]:
     return obs_space.shape[0], act_space.shape[0], low, high
 
 
-def train_gym(env: gym.Env, config: TrainConfig, on_episode: Callable[[dict], None] | None = None) -> GymRun:
-    """Train ``config.algo`` on ``env`` for ``config.episodes`` episodes (the first
-    ``warmup_episodes`` with uniform random actions, no updates)."""
+def check_progress(state: GymState, config: TrainConfig) -> None:
+    """A run cannot go on to fewer episodes than it has done."""
+    if int(state.episodes) > config.episodes:
+        raise ValueError(
+            f"the run already has {int(state.episodes)} episodes, more than episodes={config.episodes}"
+        )
+
+
+def spaces_of(env: gym.Env) -> tuple[int, int]:
+    """Observation and action sizes (after checking the spaces), for ``init_state``."""
+    return _spaces(env)[:2]
+
+
+def train_gym(
+    env: gym.Env,
+    config: TrainConfig,
+    on_episode: Callable[[dict], None] | None = None,
+    *,
+    start: GymState | None = None,
+    on_checkpoint: Callable[[GymState], None] | None = None,
+    checkpoint_every: int = 1,
+) -> GymRun:
+    """Train ``config.algo`` on ``env`` until ``config.episodes`` episodes are done (the first
+    ``warmup_episodes`` with uniform random actions, no updates), from ``start`` if given.
+    Every ``checkpoint_every`` episodes, and after the last, ``on_checkpoint`` gets the state.
+    If the env raises (a vehicle that stopped answering), the exception carries ``partial_run``:
+    the run as of the last finished episode."""
+    if checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every must be >= 1 episode, got {checkpoint_every}")
     algo = algorithm(config.algo)
     obs_size, action_size, low, high = _spaces(env)
-    key = jax.random.PRNGKey(config.seed)
-    k_agent, key = jax.random.split(key)
-    agent = algo.init(config.agent, k_agent, obs_size, action_size)
-    buffer = replay.init(config.buffer_size, obs_size, action_size)
+    state = init_state(config, obs_size, action_size) if start is None else start
+    check_progress(state, config)
     explore = jax.jit(lambda agent, obs, key: algo.explore(config.agent, agent, obs[None], key)[0])
     add = jax.jit(replay.add)
     learn = jax.jit(partial(fast.gradient_updates, config))
-    run = GymRun(config, agent, action_low=low, action_high=high)
+    run = GymRun(config, state.agent, state, action_low=low, action_high=high)
+    agent, buffer, key = state.agent, state.buffer, state.key
 
-    obs, _ = env.reset(seed=config.seed)
     try:
-        for episode in range(config.episodes):
+        for episode in range(int(state.episodes), config.episodes):
             warmup = episode < config.warmup_episodes
-            if episode:
-                obs, _ = env.reset()
+            key, k_reset = jax.random.split(key)
+            obs, _ = env.reset(seed=int(jax.random.randint(k_reset, (), 0, 2**31 - 1)))
             total, length, done = 0.0, 0, False
             while not done:
                 key, k_act, k_update = jax.random.split(key, 3)
@@ -107,12 +155,16 @@ def train_gym(env: gym.Env, config: TrainConfig, on_episode: Callable[[dict], No
                 "length": length,
                 "terminated": bool(terminated),
             }
+            run.state = GymState(agent, buffer, key, jnp.asarray(episode + 1, jnp.int32))
+            run.agent = agent
             run.episodes.append(record)
             if on_episode is not None:
                 on_episode(record)
+            if on_checkpoint is not None and (
+                (episode + 1) % checkpoint_every == 0 or episode + 1 == config.episodes
+            ):
+                on_checkpoint(run.state)
     except BaseException as err:  # e.g. a ROS vehicle that stopped answering: keep what was learned
-        run.agent = agent
         err.partial_run = run  # uavland.ros.training saves it as a checkpoint
         raise
-    run.agent = agent
     return run

@@ -33,6 +33,12 @@ def read_jsonl(path: str | Path) -> list[dict]:
     return rows
 
 
+def keep_records(path: str | Path, up_to_episode: int) -> None:
+    """Rewrite ``path`` without the records past ``up_to_episode`` (a resumed run redoes them)."""
+    kept = [r for r in read_jsonl(path) if r["episode"] <= up_to_episode]
+    Path(path).write_text("".join(json.dumps(r) + "\n" for r in kept))
+
+
 def _clean(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
@@ -43,8 +49,7 @@ class RunLogger:
     def __init__(self, directory: str | Path, keep_up_to_episode: int = 0, tensorboard: bool = True):
         self.dir = Path(directory)
         for name in (EPISODES, EVALUATIONS, METRICS):
-            kept = [r for r in read_jsonl(self.dir / name) if r["episode"] <= keep_up_to_episode]
-            (self.dir / name).write_text("".join(json.dumps(r) + "\n" for r in kept))
+            keep_records(self.dir / name, keep_up_to_episode)
         self.tb = None
         if tensorboard:
             try:

@@ -91,7 +91,7 @@ def read_config(directory: str | Path) -> TrainConfig:
     return from_dict(json.loads(path.read_text()))
 
 
-def _check_same_run(saved: dict, config: TrainConfig, path: Path) -> None:
+def check_same_run(saved: dict, config: TrainConfig, path: Path) -> None:
     now = to_dict(config)
     differ = sorted(k for k in set(saved) | set(now) if k != "episodes" and saved.get(k) != now.get(k))
     if differ:
@@ -130,7 +130,7 @@ def train(
     blocks_done, elapsed_before, best_score = 0, 0.0, -1.0
     if resume and (out / CHECKPOINT).exists():
         carry, meta = checkpoint.load(out / CHECKPOINT, carry)
-        _check_same_run(meta["config"], config, out / CHECKPOINT)
+        check_same_run(meta["config"], config, out / CHECKPOINT)
         blocks_done, elapsed_before = int(meta["blocks_done"]), float(meta.get("wall_clock_s", 0.0))
         best_score = float(meta.get("best_score", -1.0))
     if blocks_done > config.blocks:

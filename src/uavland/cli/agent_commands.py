@@ -53,7 +53,8 @@ def add_parser(sub) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="--backend ros: a RosBackend option, e.g. namespace=/uav1/mavros, clock=lockstep",
+        help="--backend ros: a RosBackend option, e.g. namespace=/uav1/mavros, clock=lockstep "
+        "(with --resume of a ROS run: overrides its ros.json)",
     )
     p.set_defaults(func=run_train)
 
@@ -122,14 +123,7 @@ def build_config(args):
 
 def run_train(args) -> int:
     from uavland.agents import run
-
-    if args.backend == "ros":  # the general training path through ROS (uavland.ros.training)
-        from uavland.cli.ros_commands import backend_options
-        from uavland.ros import training
-
-        if args.resume is not None or args.out is None:
-            raise ValueError("--backend ros needs --out DIR (it does not --resume)")
-        return training.train(build_config(args), args.out, backend_options(args.backend_options))
+    from uavland.ros import training  # no ROS import until a ROS run is trained
 
     if args.resume is not None:
         if (
@@ -140,6 +134,18 @@ def run_train(args) -> int:
             or args.seed is not None
         ):
             raise ValueError("--resume DIR takes its config from DIR/config.json; only --episodes may change")
+    if args.backend == "ros" or (args.resume is not None and training.is_ros_run(args.resume)):
+        # the general training path through ROS (uavland.ros.training)
+        from uavland.cli.ros_commands import backend_options
+
+        options = backend_options(args.backend_options)
+        if args.resume is not None:
+            return training.resume(args.resume, args.episodes, options)
+        if args.out is None:
+            raise ValueError("--backend ros needs --out DIR (or --resume DIR)")
+        return training.train(build_config(args), args.out, options)
+
+    if args.resume is not None:
         summary = run.train(
             None, args.resume, resume=True, episodes=args.episodes, progress=not args.no_progress
         )

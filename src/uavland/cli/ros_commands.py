@@ -99,7 +99,9 @@ def add_parser(sub) -> None:
 
     tr = ros.add_parser("train", help="train an agent through ROS (the agents' general training path)")
     _common(tr)
-    tr.add_argument("--out", type=Path, required=True, help="run folder to create")
+    tr.add_argument("--out", type=Path, default=None, help="run folder to create")
+    tr.add_argument("--resume", type=Path, default=None, metavar="DIR",
+                    help="continue the ROS run in DIR from its checkpoint")  # fmt: skip
     tr.add_argument("--algo", choices=("ddpg", "td3", "sac", "sac-v"), default=None, help="default sac")
     tr.add_argument("--episodes", type=int, default=None, help="training episodes (a multiple of eval_every)")
     tr.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
@@ -108,7 +110,7 @@ def add_parser(sub) -> None:
                     help="override a TrainConfig key, as for `uavland train`")  # fmt: skip
     tr.add_argument("--backend-option", dest="backend_options", action="append", default=[],
                     metavar="KEY=VALUE", help="a RosBackend option (docs/ros.md): timeout=5")  # fmt: skip
-    tr.set_defaults(func=run_train)
+    tr.set_defaults(func=run_train, namespace=None, clock=None)  # None: /mavros, realtime (new runs)
 
 
 def _common(p) -> None:
@@ -158,7 +160,16 @@ def run_train(args) -> int:
     from uavland.cli.agent_commands import build_config
     from uavland.ros import training
 
-    options = backend_options(args.backend_options, namespace=args.namespace, clock=args.clock)
+    if (args.out is None) == (args.resume is None):
+        raise ValueError("ros train needs exactly one of --out DIR (a new run) or --resume DIR")
+    if args.resume is not None:
+        if args.config is not None or args.overrides or args.algo or args.seed is not None:
+            raise ValueError("--resume DIR takes its config from DIR/config.json; only --episodes may change")
+        given = {k: v for k, v in (("namespace", args.namespace), ("clock", args.clock)) if v is not None}
+        # ros.json's options, except those given again here
+        return training.resume(args.resume, args.episodes, backend_options(args.backend_options, **given))
+    options = backend_options(args.backend_options, namespace=args.namespace or "/mavros",
+                              clock=args.clock or "realtime")  # fmt: skip
     return training.train(build_config(args), args.out, options)
 
 

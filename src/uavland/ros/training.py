@@ -5,11 +5,13 @@ The agents' Gymnasium loop (``uavland.agents.general.train_gym``) on
 machine allows, or against PX4 SITL / a vehicle in real time, as the paper trained.
 
 The run folder: ``config.json`` (the ``TrainConfig``), ``ros.json`` (the backend options),
-``episodes.jsonl`` (one line per episode, written as it ends), and at the end
-``agent_checkpoint.npz`` (the agent's parameters and optimiser states) and ``policy.npz``
+``episodes.jsonl`` (one line per episode, written as it ends), ``checkpoint.npz`` (agent,
+optimiser states, replay buffer, RNG key, episodes done: written atomically after every
+``checkpoint_every`` episodes, default every one) and ``policy.npz`` beside it
 (``uavland.policy.load_policy``; ``uavland ros policy-node DIR`` flies it). If the vehicle fails
-(``BackendError``: it stopped publishing, left OFFBOARD...), both files are written from the agent
-as it was, the reason is printed, and the exit code is 4.
+(``BackendError``: it stopped publishing, left OFFBOARD...), both are written as of the last
+finished episode, the reason is printed, and the exit code is 4; ``resume`` (``uavland train
+--resume DIR``) goes on from there once the vehicle is back.
 """
 
 from __future__ import annotations
@@ -21,39 +23,99 @@ from pathlib import Path
 from uavland.backends.base import BackendError
 
 EXIT_VEHICLE = 4
-CHECKPOINT = "agent_checkpoint.npz"
-EPISODES = "episodes.jsonl"
+ROS_OPTIONS = "ros.json"
 
 
-def save(out: Path, config, agent, episodes: int) -> None:
-    """The agent's checkpoint and its deterministic policy."""
+def _save(out: Path, config, state) -> None:
+    """The checkpoint and the deterministic policy, as of ``state``."""
     from uavland.agents import checkpoint, run
     from uavland.agents.config import to_dict
 
+    episodes = int(state.episodes)
     meta = {"algo": config.algo, "config": to_dict(config), "episodes_done": episodes, "path": "general"}
-    checkpoint.save(out / CHECKPOINT, agent, meta)
-    run.save_policy(out, run.to_policy(config, agent, episodes))
+    checkpoint.save(out / run.CHECKPOINT, state, meta)
+    run.save_policy(out, run.to_policy(config, state.agent, episodes))
 
 
-def train(config, out: str | Path, backend_options: dict) -> int:
-    """Train ``config`` through ROS into ``out``; 0 when done, ``EXIT_VEHICLE`` when the vehicle failed."""
-    from uavland.agents import checkpoint, general
+def is_ros_run(directory: str | Path) -> bool:
+    return (Path(directory) / ROS_OPTIONS).is_file()
+
+
+def train(config, out: str | Path, backend_options: dict, checkpoint_every: int = 1) -> int:
+    """Train ``config`` through ROS into a new folder ``out``; 0 when done, ``EXIT_VEHICLE`` when
+    the vehicle failed."""
+    from uavland.agents import checkpoint, run
     from uavland.agents.config import to_dict
-    from uavland.envs.gym_env import LandingEnv
 
     out = Path(out)
-    if (out / "config.json").exists():
-        raise FileExistsError(f"{str(out)!r} already holds a run: pick a new --out")
+    if (out / run.CONFIG).exists():
+        raise FileExistsError(f"{str(out)!r} already holds a run: resume it (--resume) or pick a new --out")
     options = {"platform_center": config.task.platform_center, **backend_options}  # the task's platform
-    try:  # first the vehicle's ROS link, so that a missing master leaves no half-made run folder
-        env = LandingEnv(backend="ros", task=config.task, backend_options=options)
-    except BackendError as err:
-        print(f"uavland ros train: {err}", file=sys.stderr, flush=True)
+    env = _connect(config, options)  # first the vehicle's link: a missing master leaves no half-made run
+    if env is None:
         return EXIT_VEHICLE
     out.mkdir(parents=True, exist_ok=True)
-    checkpoint.atomic_write_bytes(out / "config.json", json.dumps(to_dict(config), indent=2).encode())
-    checkpoint.atomic_write_bytes(out / "ros.json", json.dumps(options, indent=2).encode())
-    log = (out / EPISODES).open("a")
+    checkpoint.atomic_write_bytes(out / run.CONFIG, json.dumps(to_dict(config), indent=2).encode())
+    checkpoint.atomic_write_bytes(out / ROS_OPTIONS, json.dumps(options, indent=2).encode())
+    return _train(env, config, out, None, checkpoint_every)
+
+
+def resume(
+    out: str | Path,
+    episodes: int | None = None,
+    backend_options: dict | None = None,
+    checkpoint_every: int = 1,
+) -> int:
+    """Continue the ROS run in ``out`` from its checkpoint (``episodes`` extends it; ``backend_options``
+    override those in ros.json, e.g. another namespace)."""
+    from uavland.agents import checkpoint, general, run
+    from uavland.agents.config import from_dict, to_dict
+
+    out = Path(out)
+    config = run.read_config(out)
+    if episodes is not None:
+        config = from_dict({**to_dict(config), "episodes": episodes})
+    options = {**json.loads((out / ROS_OPTIONS).read_text()), **(backend_options or {})}
+    template = general.init_state(config, *_sizes())
+    if (out / run.CHECKPOINT).exists():
+        state, meta = checkpoint.load(out / run.CHECKPOINT, template)
+        if meta.get("path") != "general":
+            raise checkpoint.CheckpointError(
+                f"{str(out / run.CHECKPOINT)!r} is not a checkpoint of a ROS run (general path)"
+            )
+        run.check_same_run(meta["config"], config, out / run.CHECKPOINT)
+    else:  # the vehicle failed before the first episode ended
+        state = template
+    general.check_progress(state, config)  # before config.json is rewritten
+    env = _connect(config, options)
+    if env is None:
+        return EXIT_VEHICLE
+    checkpoint.atomic_write_bytes(out / run.CONFIG, json.dumps(to_dict(config), indent=2).encode())
+    return _train(env, config, out, state, checkpoint_every)
+
+
+def _sizes() -> tuple[int, int]:
+    from uavland.task.landing import ACTION_SIZE, OBSERVATION_SIZE
+
+    return OBSERVATION_SIZE, ACTION_SIZE
+
+
+def _connect(config, options: dict):
+    from uavland.envs.gym_env import LandingEnv
+
+    try:
+        return LandingEnv(backend="ros", task=config.task, backend_options=options)
+    except BackendError as err:
+        print(f"uavland ros train: {err}", file=sys.stderr, flush=True)
+        return None
+
+
+def _train(env, config, out: Path, start, checkpoint_every: int) -> int:
+    from uavland.agents import general, logging, run
+
+    done = 0 if start is None else int(start.episodes)
+    logging.keep_records(out / logging.EPISODES, done)  # records past the checkpoint are redone
+    log = (out / logging.EPISODES).open("a")
 
     def on_episode(record: dict) -> None:
         log.write(json.dumps(record) + "\n")
@@ -61,17 +123,16 @@ def train(config, out: str | Path, backend_options: dict) -> int:
         print(json.dumps(record), flush=True)
 
     try:
-        result = general.train_gym(env, config, on_episode)
+        general.train_gym(env, config, on_episode, start=start, checkpoint_every=checkpoint_every,
+                          on_checkpoint=lambda state: _save(out, config, state))  # fmt: skip
     except BackendError as err:
-        partial = getattr(err, "partial_run", None)  # train_gym attaches the agent as it was
-        if partial is not None:
-            save(out, config, partial.agent, len(partial.episodes))
-        where = f"checkpoint in {out / CHECKPOINT}" if partial is not None else "no checkpoint"
-        print(f"uavland ros train: stopped after {len(partial.episodes) if partial else '?'} episodes "
-              f"({where}): {err}", file=sys.stderr, flush=True)  # fmt: skip
+        partial = err.partial_run  # the run as of its last finished episode
+        _save(out, config, partial.state)
+        print(f"uavland ros train: stopped after {int(partial.state.episodes)} episodes (checkpoint in "
+              f"{out / run.CHECKPOINT}; `uavland train --resume {out}` goes on): {err}",
+              file=sys.stderr, flush=True)  # fmt: skip
         return EXIT_VEHICLE
     finally:
         env.close()
         log.close()
-    save(out, config, result.agent, len(result.episodes))
     return 0
