@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -237,12 +238,21 @@ def run_export(args) -> int:
     return 0
 
 
+#: The demo trains SAC with SB3's and CleanRL's 256-unit layers, not the 64-unit default: over 200
+#: episodes its last policy then lands from 99-100 % of the starts on seeds 0-2, where 64 units
+#: give 23-92 %, for ~2.5x the training time (docs/agents.md, "Tuning").
+DEMO_HIDDEN_SIZES = (256, 256)
+
+
 def run_demo(args) -> int:
     from uavland import evaluation
     from uavland.agents import config as cfg
     from uavland.agents import plots, run
 
-    summary = run.train(cfg.default_config("sac", episodes=args.episodes, seed=args.seed), args.out)
+    config = cfg.default_config("sac", episodes=args.episodes, seed=args.seed)
+    agent = dataclasses.replace(config.agent, hidden_sizes=DEMO_HIDDEN_SIZES)
+    config = dataclasses.replace(config, agent=agent)
+    summary = run.train(config, args.out)
     print(_summary_line(summary))
     results = evaluate_run(args.out, 100, 1)
     (args.out / EVAL_FILE).write_text(json.dumps({"episodes": 100, "seed": 1, "results": results}, indent=2))
