@@ -183,3 +183,18 @@ def test_train_resumes_after_sigkill(sac_run, tmp_path):
     subprocess.run([*cli, "--resume", str(killed), "--no-progress"], check=True, env=env, timeout=600)
     assert_same_arrays(sac_run / run.CHECKPOINT, killed / run.CHECKPOINT)
     assert (sac_run / "episodes.jsonl").read_text() == (killed / "episodes.jsonl").read_text()
+
+
+def test_demo_trains_evaluates_and_plots_in_one_command(tmp_path, capsys):
+    """The README's main command, shortened: a run folder with the policy, the table against the
+    baselines (last and best policy) and both plots."""
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--episodes", "8"]) == 0
+    printed = capsys.readouterr().out
+    assert "sac (best)" in printed and "zero-action" in printed and str(out / "flights.png") in printed
+    results = json.loads((out / "eval.json").read_text())["results"]
+    assert set(results) == {"sac", "sac (best)", "zero-action", "pd"}
+    assert results["pd"]["success_rate"] == 1.0
+    assert run.read_config(out).agent.hidden_sizes == (256, 256)  # the demo's steadier SAC
+    for name in ("policy.npz", "best_policy.npz", "reward.png", "flights.png"):
+        assert (out / name).stat().st_size > 1000
