@@ -111,16 +111,24 @@ def _connect(config, options: dict):
 
 
 def _train(env, config, out: Path, start, checkpoint_every: int) -> int:
+    from tqdm import tqdm
+
     from uavland.agents import general, logging, run
 
     done = 0 if start is None else int(start.episodes)
     logging.keep_records(out / logging.EPISODES, done)  # records past the checkpoint are redone
     log = (out / logging.EPISODES).open("a")
+    # A progress bar when a person watches (stderr is a terminal); the JSON lines go to stdout either way.
+    bar = tqdm(total=config.episodes, initial=done, unit="ep", desc=f"{config.algo} via ROS",
+               disable=not sys.stderr.isatty())  # fmt: skip
 
     def on_episode(record: dict) -> None:
         log.write(json.dumps(record) + "\n")
         log.flush()
-        print(json.dumps(record), flush=True)
+        tqdm.write(json.dumps(record), file=sys.stdout)
+        sys.stdout.flush()
+        bar.set_postfix(ret=f"{record['episode_return']:.0f}", steps=record["length"])
+        bar.update(1)
 
     try:
         general.train_gym(env, config, on_episode, start=start, checkpoint_every=checkpoint_every,
@@ -133,6 +141,7 @@ def _train(env, config, out: Path, start, checkpoint_every: int) -> int:
               file=sys.stderr, flush=True)  # fmt: skip
         return EXIT_VEHICLE
     finally:
+        bar.close()
         env.close()
         log.close()
     return 0
