@@ -266,6 +266,9 @@ def test_annealed_sac_is_the_papers_sac_with_a_falling_alpha():
     assert (config.episodes, config.eval_every, config.eval_episodes) == (1200, 20, 100)
     mine = runs.agent_config("sac-anneal", Schedule(), {"agent.alpha_end": 0.05, "agent.critic_lr": 1e-4})
     assert (mine.agent.alpha_end, mine.agent.critic_lr) == (0.05, 1e-4)
+    assert mine.agent.alpha_decay_updates == config.agent.alpha_decay_updates
+    wide = runs.agent_config("sac-anneal", Schedule(), {"agent.hidden_sizes": [256, 256]})  # as JSON gives it
+    assert wide.agent.hidden_sizes == (256, 256) and hash(wide)  # a tuple: the config stays a jit key
     with pytest.raises(KeyError, match="unknown agent"):
         runs.agent_config("td3", Schedule(), {"agent.alpha": 0.1})
 

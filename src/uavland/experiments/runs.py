@@ -142,7 +142,8 @@ def agent_config(algo: str, schedule: Schedule, options: dict[str, Any]):
         rounds = config.blocks * config.rounds_per_block - config.warmup_rounds
         updates = rounds * config.task.max_steps * config.updates_per_step
         anneal = {"alpha_end": ANNEAL_ALPHA_END, "alpha_decay_updates": int(ANNEAL_FRACTION * updates)}
-        anneal.update({k.split(".", 1)[1]: v for k, v in options.items() if k.startswith("agent.")})
+        given = {k.split(".", 1)[1] for k in options if k.startswith("agent.")}  # already in config
+        anneal = {k: v for k, v in anneal.items() if k not in given}
         config = dataclasses.replace(config, agent=dataclasses.replace(config.agent, **anneal))
     return config
 
