@@ -55,11 +55,14 @@ class GymRun:
     """The trained agent, the state it was reached in, and one record per episode (this call's)."""
 
     config: TrainConfig
-    agent: Any
-    state: GymState | None = None
+    state: GymState
     episodes: list[dict] = field(default_factory=list)
     action_low: np.ndarray | None = None
     action_high: np.ndarray | None = None
+
+    @property
+    def agent(self):
+        return self.state.agent
 
     def policy(self) -> Callable[[np.ndarray], np.ndarray]:
         """The deterministic policy in the environment's action units (numpy in, numpy out)."""
@@ -118,7 +121,7 @@ def train_gym(
     explore = jax.jit(lambda agent, obs, key: algo.explore(config.agent, agent, obs[None], key)[0])
     add = jax.jit(replay.add)
     learn = jax.jit(partial(fast.gradient_updates, config))
-    run = GymRun(config, state.agent, state, action_low=low, action_high=high)
+    run = GymRun(config, state, action_low=low, action_high=high)
     agent, buffer, key = state.agent, state.buffer, state.key
 
     try:
@@ -156,7 +159,6 @@ def train_gym(
                 "terminated": bool(terminated),
             }
             run.state = GymState(agent, buffer, key, jnp.asarray(episode + 1, jnp.int32))
-            run.agent = agent
             run.episodes.append(record)
             if on_episode is not None:
                 on_episode(record)

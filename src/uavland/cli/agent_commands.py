@@ -122,19 +122,19 @@ def build_config(args):
     return cfg.from_dict(values)
 
 
+def check_resume_args(args) -> None:
+    """A resumed run takes its config from DIR/config.json: only --episodes may change."""
+    given = (args.out, args.config, args.overrides, args.algo, args.seed)
+    if any(v is not None and v != [] for v in given):
+        raise ValueError("--resume DIR takes its config from DIR/config.json; only --episodes may change")
+
+
 def run_train(args) -> int:
     from uavland.agents import run
     from uavland.ros import training  # no ROS import until a ROS run is trained
 
     if args.resume is not None:
-        if (
-            args.out is not None
-            or args.config is not None
-            or args.overrides
-            or args.algo
-            or args.seed is not None
-        ):
-            raise ValueError("--resume DIR takes its config from DIR/config.json; only --episodes may change")
+        check_resume_args(args)
     if args.backend == "ros" or (args.resume is not None and training.is_ros_run(args.resume)):
         # the general training path through ROS (uavland.ros.training)
         from uavland.cli.ros_commands import backend_options

@@ -157,14 +157,13 @@ def backend_options(items: list[str], **defaults) -> dict:
 
 
 def run_train(args) -> int:
-    from uavland.cli.agent_commands import build_config
+    from uavland.cli.agent_commands import build_config, check_resume_args
     from uavland.ros import training
 
     if (args.out is None) == (args.resume is None):
         raise ValueError("ros train needs exactly one of --out DIR (a new run) or --resume DIR")
     if args.resume is not None:
-        if args.config is not None or args.overrides or args.algo or args.seed is not None:
-            raise ValueError("--resume DIR takes its config from DIR/config.json; only --episodes may change")
+        check_resume_args(args)
         given = {k: v for k, v in (("namespace", args.namespace), ("clock", args.clock)) if v is not None}
         # ros.json's options, except those given again here
         return training.resume(args.resume, args.episodes, backend_options(args.backend_options, **given))
