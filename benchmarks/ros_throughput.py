@@ -71,15 +71,15 @@ def main() -> int:
 
     from ros_fixtures import SimNodeProcess
 
-    from uavland.ros.master import RosMaster
+    from uavland.backends.ros.master import RosMaster
 
     with RosMaster() as master:
         master.apply()
         os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(master.home, "jax-cache"))
         from uavland.backends.embedded import EmbeddedBackend
+        from uavland.backends.ros.backend import ensure_node
         from uavland.baselines import PDLandingController
         from uavland.envs.gym_env import LandingEnv
-        from uavland.ros.backend import ensure_node
 
         ensure_node("uavland_benchmark")
         rng = np.random.default_rng(0)

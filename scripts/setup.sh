@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 VENV=${UAVLAND_VENV:-.venv}
 PYTHON=${PYTHON:-python3}
 
-# The same list as uavland.ros.ROS_PACKAGES; the last three are ROS's own debugging tools
+# The same list as uavland.backends.ros.ROS_PACKAGES; the last three are ROS's own debugging tools
 # (rostopic, rosservice, rosmsg) and geometry_msgs's .msg files, which rosmsg reads.
 ROS_PACKAGES=(python3-rospy python3-rosmaster python3-roslaunch python3-geometry-msgs python3-std-msgs
   python3-std-srvs python3-nav-msgs python3-genpy python3-genmsg ros-std-msgs

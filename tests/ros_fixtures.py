@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from uavland.ros.master import RosMaster, stop_process
+from uavland.backends.ros.master import RosMaster, stop_process
 
 #: Seconds a sim-node may take to come up (importing JAX and compiling the step dominate).
 SIM_START_TIMEOUT = 60.0
@@ -25,7 +25,7 @@ def ros_master():
     """A rosmaster on a free 127.0.0.1 port; this process's ROS node is started against it."""
     master = RosMaster().start()
     master.apply()
-    from uavland.ros.backend import ensure_node
+    from uavland.backends.ros.backend import ensure_node
 
     ensure_node("uavland_test")
     yield master

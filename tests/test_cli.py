@@ -39,10 +39,10 @@ def test_without_tensorboardx_train_says_it_writes_no_tb(tmp_path, monkeypatch, 
 
 
 def test_training_on_the_embedded_simulator_imports_no_ros():
-    """``uavland train`` asks ``uavland.ros.training`` which backends train through a vehicle;
+    """``uavland train`` asks ``uavland.backends.ros.training`` which backends train through a vehicle;
     that imports no ROS (rospy comes only with a ``RosBackend``)."""
     code = (
-        "import sys; from uavland.cli import agent_commands; from uavland.ros import training; "
+        "import sys; from uavland.cli import agent_commands; from uavland.backends.ros import training; "
         "assert not [m for m in sys.modules if m.split('.')[0] in ('rospy', 'genpy', 'rosgraph')]"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -17,14 +17,14 @@ PACKAGE = SRC / "uavland"
 LAYERS = {
     "uavland.struct": 0, "uavland.vehicle": 0,
     "uavland.policy": 0,  # numpy only: runs on a companion computer without the rest
-    "uavland.backends": 1, "uavland.ros": 1,
+    "uavland.backends": 1, "uavland.backends.ros": 1,
     "uavland.safety": 1,  # numpy only: the envelope every plug (ROS, MAVLink) enforces
     "uavland.task": 2,
     "uavland": 2,  # the package itself: ENV_ID and its registration (imports the task only)
     "uavland.envs": 3, "uavland.evaluation": 3, "uavland.baselines": 3, "uavland.plotting": 3,
     "uavland.transfer": 3,  # the evaluation on MuJoCo or any backend
-    "uavland.agents": 4, "uavland.ros.policy_node": 4, "uavland.backends.mavlink.policy_node": 4,
-    "uavland.experiments": 5, "uavland.ros.training": 5,
+    "uavland.agents": 4, "uavland.backends.ros.policy_node": 4, "uavland.backends.mavlink.policy_node": 4,
+    "uavland.experiments": 5, "uavland.backends.ros.training": 5,
     "uavland.cli": 6,
 }  # fmt: skip
 

@@ -476,7 +476,7 @@ def test_training_through_mavlink_survives_a_lost_vehicle(tmp_path):
     from uavland.agents import checkpoint
     from uavland.agents import config as cfg
     from uavland.backends.mavlink.sim_node import MavlinkSimNode
-    from uavland.ros import training
+    from uavland.backends.ros import training
 
     node, port, _ = make_node(SPEED)
     out = tmp_path / "run"

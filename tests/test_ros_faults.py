@@ -130,9 +130,9 @@ def test_realtime_hand_back_holds_instead_of_flying_the_last_velocity(ros_master
     PX4's offboard-loss timeout (1.4 m sideways, 1 m down). Now it holds, in a confirmed Hold."""
     from geometry_msgs.msg import PoseStamped
 
-    from uavland.ros import mavros_msgs, topics
-    from uavland.ros.backend import RosBackend
-    from uavland.ros.policy_node import fly_episode
+    from uavland.backends.ros import mavros_msgs, topics
+    from uavland.backends.ros.backend import RosBackend
+    from uavland.backends.ros.policy_node import fly_episode
     from uavland.safety import SafetyEnvelope
     from uavland.task.landing import LandingParams
 
@@ -166,7 +166,7 @@ def test_policy_node_ctrl_c_hands_back_to_a_hold(ros_master, realtime_sim):
     """Item 2: Ctrl-C must hand back too, never leave a last velocity flying."""
     from geometry_msgs.msg import PoseStamped
 
-    from uavland.ros import mavros_msgs, topics
+    from uavland.backends.ros import mavros_msgs, topics
 
     state = Latest("/rt/mavros/state", mavros_msgs.State)
     pose = Latest("/rt/mavros/local_position/pose", PoseStamped)
@@ -194,7 +194,7 @@ def test_policy_node_ctrl_c_hands_back_to_a_hold(ros_master, realtime_sim):
 def test_realtime_dead_vehicle_is_reported_within_timeout_plus_one_step(ros_master):
     """Item 6: the realtime dead-vehicle error came 2.5 s after the vehicle fell silent; docs/ros.md
     says timeout (2 s) + one 0.1 s step."""
-    from uavland.ros.backend import CONTROL_DT, RosBackend
+    from uavland.backends.ros.backend import CONTROL_DT, RosBackend
 
     sim = SimNodeProcess(ros_master, "/dead/mavros", "realtime").start()
     backend = RosBackend(namespace="/dead/mavros", clock="realtime")
@@ -239,7 +239,7 @@ except BackendError as err:
 
 def test_rosmaster_killed_mid_run_is_an_error_within_the_vehicle_bound(ros_master, tmp_path):
     """Item 5: with the rosmaster killed the env carried on for three more episodes without a word."""
-    from uavland.ros.master import RosMaster
+    from uavland.backends.ros.master import RosMaster
 
     master = RosMaster().start()
     sim = SimNodeProcess(master, "/m2/mavros", "lockstep")

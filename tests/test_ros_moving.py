@@ -49,9 +49,9 @@ def test_observation_is_relative_to_the_published_moving_pose_and_the_tracking_b
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
     import uavland  # noqa: F401 (registers the envs)
+    from uavland.backends.ros import topics
+    from uavland.backends.ros.moving import MovingPlatformRosBackend
     from uavland.baselines import TrackingController
-    from uavland.ros import topics
-    from uavland.ros.moving import MovingPlatformRosBackend
 
     deck, pose = ByStamp(PLATFORM_TOPIC, PoseStamped), ByStamp(f"{NS}/local_position/pose", PoseStamped)
     velocity = ByStamp(f"{NS}/local_position/velocity_local", TwistStamped)
@@ -96,7 +96,7 @@ def test_observation_is_relative_to_the_published_moving_pose_and_the_tracking_b
 
 
 def test_a_moving_platform_over_ros_needs_its_topic():
-    from uavland.ros.moving import MovingPlatformRosBackend
+    from uavland.backends.ros.moving import MovingPlatformRosBackend
 
     with pytest.raises(ValueError, match="needs platform_topic"):
         MovingPlatformRosBackend(namespace=NS, clock="lockstep")

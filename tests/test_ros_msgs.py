@@ -25,7 +25,7 @@ MAVROS_MD5 = {
 
 @pytest.fixture(scope="module")
 def msgs():
-    from uavland.ros import mavros_msgs
+    from uavland.backends.ros import mavros_msgs
 
     return mavros_msgs
 
@@ -85,7 +85,7 @@ def test_debian_ros_packages_do_not_shadow_the_venv():
     import numpy
     import rospy
 
-    from uavland.ros import DEBIAN_SITE
+    from uavland.backends.ros import DEBIAN_SITE
 
     assert rospy.__file__.startswith(DEBIAN_SITE)
     assert not numpy.__file__.startswith(DEBIAN_SITE)

@@ -55,8 +55,8 @@ def test_realtime_topics_rates_and_offboard_handshake(ros_master):
     import rospy
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
-    from uavland.ros import mavros_msgs, topics
-    from uavland.ros.backend import RosBackend
+    from uavland.backends.ros import mavros_msgs, topics
+    from uavland.backends.ros.backend import RosBackend
 
     ns = "/rt/mavros"
     with SimNodeProcess(ros_master, ns, "realtime", "--rate", "50"):
@@ -201,8 +201,8 @@ def test_platform_pose_from_a_parameter_shifts_the_task_frame(lockstep_sim):
     import rospy
     from geometry_msgs.msg import PoseStamped
 
+    from uavland.backends.ros import topics
     from uavland.envs.gym_env import LandingEnv
-    from uavland.ros import topics
 
     rospy.set_param("/uavland_test/platform", [1.5, -1.0, 1.2])  # platform top centre, local frame
     pose = Recorder("/uav1/mavros/local_position/pose", PoseStamped)
@@ -283,8 +283,8 @@ def test_policy_node_lands_and_envelope_hands_back(ros_master, lockstep_sim, tmp
     flight = json.loads([line for line in done.stdout.splitlines() if line.startswith("{")][-1])
     assert flight["outcome"] == "touchdown" and flight["landed"] and flight["red_zone"]
 
-    from uavland.ros.backend import RosBackend
-    from uavland.ros.policy_node import fly_episode
+    from uavland.backends.ros.backend import RosBackend
+    from uavland.backends.ros.policy_node import fly_episode
     from uavland.safety import SafetyEnvelope
     from uavland.task.landing import LandingParams
 
@@ -419,8 +419,8 @@ def test_nan_and_stale_poses_are_rejected(ros_master):
     import rospy
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
-    from uavland.ros import mavros_msgs
-    from uavland.ros.backend import RosBackend
+    from uavland.backends.ros import mavros_msgs
+    from uavland.backends.ros.backend import RosBackend
 
     ns = "/fake/mavros"
     pub_pose = rospy.Publisher(f"{ns}/local_position/pose", PoseStamped, queue_size=10, latch=True)

@@ -98,11 +98,12 @@ def test_rosservice_call_set_mode_and_arming(ros_shell, sim):
 
 
 def test_setup_script_installs_the_packages_the_plug_names():
-    """scripts/setup.sh's ROS_PACKAGES and uavland.ros.ROS_PACKAGES (named in error messages) agree."""
+    """scripts/setup.sh's ROS_PACKAGES and uavland.backends.ros.ROS_PACKAGES (named in error messages)
+    agree."""
     import re
     from pathlib import Path
 
-    from uavland.ros import ROS_PACKAGES
+    from uavland.backends.ros import ROS_PACKAGES
 
     setup = (Path(__file__).parents[1] / "scripts" / "setup.sh").read_text()
     listed = re.search(r"^ROS_PACKAGES=\(([^)]*)\)", setup, re.M).group(1).split()

@@ -4,7 +4,7 @@ simulator). The policy node's safety envelope: tests/test_safety.py."""
 import numpy as np
 import pytest
 
-from uavland.ros import topics
+from uavland.backends.ros import topics
 
 pytestmark = pytest.mark.ros
 
@@ -12,7 +12,7 @@ pytestmark = pytest.mark.ros
 @pytest.fixture(scope="module")
 def make_vehicle():
     from uavland.backends.embedded import SimParams
-    from uavland.ros.sim_node import SimVehicle
+    from uavland.backends.ros.sim_node import SimVehicle
 
     def make(**kw):
         return SimVehicle(SimParams(), (0.0, 0.0, 0.0), **kw)
@@ -21,7 +21,7 @@ def make_vehicle():
 
 
 def stream(vehicle, steps, position=(0.0, 0.0, 3.0)):
-    from uavland.ros.sim_node import Setpoint
+    from uavland.backends.ros.sim_node import Setpoint
 
     for _ in range(steps):
         vehicle.receive_setpoint(Setpoint(np.asarray(position, float), np.zeros(3)))
@@ -65,7 +65,7 @@ def test_offboard_loss_fails_safe_after_com_of_loss_t(make_vehicle):
 def test_missing_ros_says_what_to_install(monkeypatch):
     import sys
 
-    from uavland.ros import RosUnavailableError, require_ros
+    from uavland.backends.ros import RosUnavailableError, require_ros
 
     monkeypatch.setitem(sys.modules, "rospy", None)
     with pytest.raises(RosUnavailableError, match="apt-get install python3-rospy") as err:

@@ -1,6 +1,6 @@
 """The safety envelope a policy flies within on a real vehicle, for every plug (ROS, MAVLink...).
 
-Pure numpy, no middleware: a plug (``uavland.ros.policy_node``; a MAVLink node) builds one
+Pure numpy, no middleware: a plug (``uavland.backends.ros.policy_node``; a MAVLink node) builds one
 ``SafetyEnvelope`` from the operator's limits and asks it before anything moves and at every
 step. Frames and units: the task frame (position relative to the platform's top centre, m; ENU),
 velocities in m/s, ages in s.

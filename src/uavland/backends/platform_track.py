@@ -1,6 +1,6 @@
 """A moving platform's recent poses, as a vehicle plug receives them (ROS, MAVLink).
 
-The plugs of ``uavland/MovingPlatform-v0`` (``uavland.ros.moving``, ``uavland.backends.mavlink.
+The plugs of ``uavland/MovingPlatform-v0`` (``uavland.backends.ros.moving``, ``uavland.backends.mavlink.
 moving``) receive the deck's position in timed messages and must give the task its position and
 velocity at the time of the vehicle's last pose: ``PlatformTrack`` keeps the last poses in time
 order and answers that, linearly between the two poses around the time (or the last two, beyond

@@ -11,7 +11,7 @@ from uavland.backends.base import Backend
 BACKENDS: dict[str, str] = {
     "mavlink": "uavland.backends.mavlink.backend:MavlinkBackend",
     "mujoco": "uavland.backends.mujoco:MujocoBackend",
-    "ros": "uavland.ros.backend:RosBackend",
+    "ros": "uavland.backends.ros.backend:RosBackend",
 }
 
 

@@ -147,14 +147,14 @@ def add_parser(sub) -> None:
 
 def run_train(args) -> int:
     from uavland.agents import run
-    from uavland.ros import training  # imports no rospy: only a RosBackend does (uavland.ros.require_ros)
+    from uavland.backends.ros import training  # imports no rospy: only a RosBackend does (require_ros)
 
     check_start_over(args)
     if args.resume is not None:
         check_resume_args(args)
     general = args.backend in training.OPTIONS_FILES
     if general or (args.resume is not None and training.run_backend(args.resume)):
-        # the general training path through ROS or MAVLink (uavland.ros.training)
+        # the general training path through ROS or MAVLink (uavland.backends.ros.training)
         options = backend_options(args.backend_options)
         if args.env not in (None, ENV_IDS[0]):
             raise ValueError(f"--backend {args.backend} flies {ENV_IDS[0]} only, not --env {args.env}")

@@ -115,7 +115,7 @@ def _common(p) -> None:
 
 def run_sim_node(args) -> int:
     from uavland.backends.base import EXIT_VEHICLE, BackendError
-    from uavland.ros import sim_node
+    from uavland.backends.ros import sim_node
 
     path = platform_path(args)
     try:
@@ -135,7 +135,7 @@ def run_sim_node(args) -> int:
 
 
 def run_train(args) -> int:
-    from uavland.ros import training
+    from uavland.backends.ros import training
 
     check_start_over(args)
 
@@ -156,7 +156,7 @@ def run_env(args) -> int:
     """Write mavros_msgs's Python modules and print the exports for ROS's tools (docs/ros.md)."""
     import shlex
 
-    from uavland.ros import mavros_msgs
+    from uavland.backends.ros import mavros_msgs
 
     python_dir = mavros_msgs.write_python_package(args.python_dir.expanduser().resolve())
     for name, path in (("ROS_PACKAGE_PATH", mavros_msgs.PACKAGE_DIR.parent), ("PYTHONPATH", python_dir)):
@@ -165,6 +165,6 @@ def run_env(args) -> int:
 
 
 def run_policy_node(args) -> int:
-    from uavland.ros import policy_node
+    from uavland.backends.ros import policy_node
 
     return policy_node.main(args)

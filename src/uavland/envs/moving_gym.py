@@ -7,7 +7,7 @@ every step here is one compiled call of ``uavland.envs.moving.step`` (vmapped in
 On another backend the shell drives one ``uavland.task.moving_stepping.MovingStepper``: the
 backend holds the vehicle and reports the platform (``read_platform``). ``backend="mujoco"``
 builds ``uavland.envs.moving_mujoco.MovingPlatformBackend`` (MuJoCo drives the deck along
-``platform``, colliding); ``backend="ros"`` builds ``uavland.ros.moving.MovingPlatformRosBackend``
+``platform``, colliding); ``backend="ros"`` builds ``uavland.backends.ros.moving.MovingPlatformRosBackend``
 (the deck's pose from ``backend_options["platform_topic"]``); ``backend="mavlink"``
 ``uavland.backends.mavlink.moving.MovingPlatformMavlinkBackend`` (the deck's pose in
 LANDING_TARGET); a ``Backend`` instance must have ``read_platform``.
@@ -117,7 +117,7 @@ def _moving_backend(backend, options: dict, task: landing.LandingParams, motion:
             raise KeyError("the platform's motion is the env's platform=..., not a backend option")
         return MovingPlatformBackend(motion=motion, **{"task": task, **options})
     if backend == "ros":
-        from uavland.ros.moving import MovingPlatformRosBackend
+        from uavland.backends.ros.moving import MovingPlatformRosBackend
 
         return MovingPlatformRosBackend(**{"platform_center": task.platform_center, **options})
     if backend == "mavlink":

@@ -4,7 +4,7 @@ The moving task's step (``uavland.envs.moving.step``) with the vehicle and the p
 backend's: the backend reports the platform's top centre and velocity (``read_platform()``, the
 task's world frame) after every reset and step, and the observation is taken relative to it. The
 backends that do: ``uavland.envs.moving_mujoco.MovingPlatformBackend`` (MuJoCo drives the deck
-along ``PlatformMotion``) and ``uavland.ros.moving.MovingPlatformRosBackend`` (the deck's pose from
+along ``PlatformMotion``) and ``uavland.backends.ros.moving.MovingPlatformRosBackend`` (the deck's pose from
 a topic: a motion-capture system, or ``uavland ros sim-node --platform-trajectory``).
 
 A step (docs/moving.md): the static task's setpoint (``landing.velocity_setpoint``), except beside

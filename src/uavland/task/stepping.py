@@ -3,7 +3,7 @@ advances on a vehicle outside the embedded simulator's compiled path, as Brax's
 ``PipelineEnv.pipeline_step`` is the only way its physics does.
 
 Used by the Gymnasium env on any other backend (``uavland.envs.gym_env``), the policy nodes
-(``uavland.ros.policy_node``, which the MAVLink node shares) and the evaluation on MuJoCo or any
+(``uavland.backends.ros.policy_node``, which the MAVLink node shares) and the evaluation on MuJoCo or any
 backend (``uavland.transfer``). A step (docs/spec.md, section 1):
 
 1. ``setpoint``: the task's velocity setpoint for the agent's action (``landing.velocity_setpoint``);

@@ -10,7 +10,7 @@ LOCAL_POSITION_NED the last ``read`` returned (``last_read_ms``), by
 ``uavland.backends.platform_track`` (linear between the deck's poses around that time, velocity
 their slope), waiting up to ``timeout`` for a pose at or after it;
 in the task's frame, shifted horizontally at every reset so that the deck is at the task's platform
-centre (as ``uavland.ros.moving``; the deck's height is read at every step).
+centre (as ``uavland.backends.ros.moving``; the deck's height is read at every step).
 """
 
 from __future__ import annotations

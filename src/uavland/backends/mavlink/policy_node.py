@@ -1,6 +1,6 @@
 """``uavland mavlink policy-node POLICY``: fly a policy against any PX4 over MAVLink, no ROS.
 
-The same flight as ``uavland ros policy-node`` (``uavland.ros.policy_node.fly_episode``: fly to
+The same flight as ``uavland ros policy-node`` (``uavland.backends.ros.policy_node.fly_episode``: fly to
 the start on the envelope's leg, then the policy at 10 Hz) inside the same safety envelope
 (``uavland.safety``: geofence, speed cap, stale-state hand-back, pilot override), with
 ``MavlinkBackend`` as the vehicle. Nothing of either is copied here: this module only opens the
@@ -12,7 +12,7 @@ disarmed.
 
 from __future__ import annotations
 
-from uavland.ros.policy_node import STATE_TIMEOUT, run
+from uavland.backends.ros.policy_node import STATE_TIMEOUT, run
 from uavland.safety import SafetyEnvelope
 
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from uavland.backends import base
 from uavland.backends.base import CONTROL_DT, BackendError, Platform
-from uavland.ros import require_ros, topics
+from uavland.backends.ros import require_ros, topics
 
 #: Setpoint messages sent in lockstep before asking for OFFBOARD: 1.1 s of stream (PX4: > 1 s).
 LOCKSTEP_STREAM_STEPS = 11
@@ -122,7 +122,7 @@ class RosBackend:
         ensure_node(node_name)
         from geometry_msgs.msg import PoseStamped, TwistStamped
 
-        from uavland.ros.mavros_msgs import State
+        from uavland.backends.ros.mavros_msgs import State
 
         self._PoseStamped, self._TwistStamped = PoseStamped, TwistStamped
         self._cond = threading.Condition()
@@ -272,7 +272,7 @@ class RosBackend:
 
     def set_mode(self, mode: str) -> None:
         """Ask for ``mode`` (PX4 custom mode) until the state shows it, with retries; or BackendError."""
-        from uavland.ros.mavros_msgs import SetMode
+        from uavland.backends.ros.mavros_msgs import SetMode
 
         self._call_until(topics.SET_MODE, SetMode, dict(base_mode=0, custom_mode=mode),
                          lambda s: s.mode == mode, f"mode {mode}")  # fmt: skip
@@ -367,7 +367,7 @@ class RosBackend:
     def _watch_master(self) -> None:
         """Ping the master every ``MASTER_PING_PERIOD`` s; it is lost when it refuses the connection
         (killed) or has not answered for ``timeout`` s (hung): ``_check_master`` then raises."""
-        from uavland.ros.master import master_uri, ping_master
+        from uavland.backends.ros.master import master_uri, ping_master
 
         uri = master_uri()
         last_answer = time.monotonic()
@@ -405,7 +405,7 @@ class RosBackend:
         """Another live node publishing setpoints to this vehicle: in lockstep each of its messages
         would be a simulation step (the sim-node ignores them while this backend flies), in
         realtime it fights this backend's stream. Either way the vehicle is not this backend's."""
-        from uavland.ros.master import live_publishers, master_uri
+        from uavland.backends.ros.master import live_publishers, master_uri
 
         names = {
             topics.name(self.ns, t) for t in (topics.CMD_VEL, topics.SETPOINT_POSITION, topics.SETPOINT_RAW)
@@ -568,7 +568,7 @@ class RosBackend:
 
     def _ensure_offboard(self, local_target: np.ndarray) -> None:
         """Stream, then OFFBOARD, then arm (PX4 refuses OFFBOARD without a prior stream)."""
-        from uavland.ros.mavros_msgs import CommandBool, SetMode
+        from uavland.backends.ros.mavros_msgs import CommandBool, SetMode
 
         if self._offboard_and_armed():
             return
@@ -658,7 +658,7 @@ class RosBackend:
 def ensure_node(name: str = "uavland_env") -> None:
     """Start this process's ROS node if it has none, after checking the master answers (rospy
     would otherwise wait for it forever)."""
-    from uavland.ros.master import require_master
+    from uavland.backends.ros.master import require_master
 
     rospy = require_ros()
     if rospy.core.is_initialized():

@@ -81,8 +81,8 @@ def fly_episode(backend, policy, task: landing.LandingParams, envelope: SafetyEn
     then the policy until touchdown or the time limit. Any envelope violation, on the way to the
     start or during the policy, hands back (``uavland.safety.hand_back``: a hold where the vehicle
     is, then PX4's Hold mode, confirmed)."""
+    from uavland.backends.ros import topics
     from uavland.envs.gym_env import check_action
-    from uavland.ros import topics
 
     center = np.asarray(task.platform_center, dtype=np.float64)
     envelope.check_start(start, center)
@@ -198,7 +198,7 @@ def run(args, open_backend, name: str, log) -> int:
 
 def main(args) -> int:
     """``uavland ros policy-node`` (arguments: ``uavland.cli.ros_commands``)."""
-    from uavland.ros.backend import RosBackend
+    from uavland.backends.ros.backend import RosBackend
 
     def open_backend(envelope: SafetyEnvelope) -> RosBackend:
         # A silent vehicle is handed back within STATE_TIMEOUT s even mid-step (and before each step

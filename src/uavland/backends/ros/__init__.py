@@ -10,6 +10,8 @@
 - ``policy_node``: a trained policy flown against any MAVROS vehicle, inside a safety envelope.
 - ``master``: start and stop a private rosmaster on a free loopback port (tests, benchmarks).
 
+It sits beside the MAVLink plug (``uavland.backends.mavlink``), as the README's "Layout" says.
+
 ROS 1 comes from Debian's packages (``scripts/setup.sh``); everything here imports it through
 ``require_ros()`` so that a missing installation says what to install.
 """

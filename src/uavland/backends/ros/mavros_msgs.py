@@ -1,7 +1,7 @@
 """MAVROS's message and service classes (``mavros_msgs``, ROS 1), generated with genpy.
 
 mavros_msgs is not packaged by Debian. This repository ships the part of it the ROS plug uses as a
-catkin package, ``uavland/ros/share/mavros_msgs`` (package.xml, ``msg/State.msg``,
+catkin package, ``uavland/backends/ros/share/mavros_msgs`` (package.xml, ``msg/State.msg``,
 ``msg/PositionTarget.msg``, ``srv/SetMode.srv``, ``srv/CommandBool.srv``): MAVROS's own definition
 text, copied verbatim from mavlink/mavros ``mavros_msgs/msg/*.msg`` and ``mavros_msgs/srv/*.srv``
 (ROS 1, master branch). A ROS 1 connection is accepted only when both ends agree on the type's MD5
@@ -10,7 +10,7 @@ approximation of it, is the one source of truth, and ``tests/test_ros_msgs.py`` 
 against those of a real MAVROS build.
 
 Two uses of the same generated code (genpy's, exactly as ``catkin_make`` writes it):
-- in this process, at import: ``from uavland.ros.mavros_msgs import State, PositionTarget, SetMode,
+- in this process, at import: ``from uavland.backends.ros.mavros_msgs import State, PositionTarget, SetMode,
   CommandBool``;
 - for ROS's own tools (``rostopic echo``, ``rosservice call``, ``rosmsg show``), which run on the
   system Python and import ``mavros_msgs.msg`` / ``mavros_msgs.srv``: ``write_python_package(dir)``
@@ -23,7 +23,7 @@ from __future__ import annotations
 import types
 from pathlib import Path
 
-from uavland.ros import require_ros
+from uavland.backends.ros import require_ros
 
 PACKAGE = "mavros_msgs"
 #: The catkin package's folder; its parent is what goes on ROS_PACKAGE_PATH.

@@ -31,8 +31,8 @@ import numpy as np
 
 from uavland.backends.base import BackendError
 from uavland.backends.platform_track import PlatformTrack
-from uavland.ros import topics
-from uavland.ros.backend import RosBackend
+from uavland.backends.ros import topics
+from uavland.backends.ros.backend import RosBackend
 
 
 class MovingPlatformRosBackend(RosBackend):

@@ -1,6 +1,6 @@
 """``uavland ros sim-node``: the embedded simulator served as a ROS node that looks like MAVROS + PX4.
 
-The node offers MAVROS's topics and services (``uavland.ros.topics``) and applies PX4's offboard
+The node offers MAVROS's topics and services (``uavland.backends.ros.topics``) and applies PX4's offboard
 rules, so that code written against it flies a real PX4 (SITL + Gazebo, or a drone) through a real
 MAVROS unchanged. It is what the tests, and users without PX4, run against.
 
@@ -25,7 +25,7 @@ node's clock (simulated time in lockstep):
 
 Not MAVROS: with ``platform_path`` (``--platform-trajectory``) the node also moves a platform and
 publishes its top centre on ``<parent>/uavland_sim/platform`` (geometry_msgs/PoseStamped) with
-every vehicle pose, stamped alike (``uavland.ros.moving`` reads it); the vehicle does not collide
+every vehicle pose, stamped alike (``uavland.backends.ros.moving`` reads it); the vehicle does not collide
 with it (the task's rules do, docs/moving.md).
 
 Not MAVROS, test-only: ``<parent>/uavland_sim/teleport`` (std_srvs/Trigger) puts the vehicle
@@ -43,8 +43,8 @@ import time
 import numpy as np
 
 from uavland.backends.embedded import SimParams
+from uavland.backends.ros import topics
 from uavland.backends.simulated_px4 import COM_OF_LOSS_T, FLOWN_MODES, Setpoint, SimVehicle
-from uavland.ros import topics
 
 STATE_PERIOD = 1.0  # s, MAVROS publishes state on every heartbeat (1 Hz) and on changes
 
@@ -69,7 +69,7 @@ class SimNode:
         publish_clock: bool = True,
         platform_path=None,
     ):
-        from uavland.ros import require_ros
+        from uavland.backends.ros import require_ros
 
         rospy = require_ros()
         self.rospy = rospy
@@ -93,7 +93,7 @@ class SimNode:
         from rosgraph_msgs.msg import Clock
         from std_srvs.srv import Trigger
 
-        from uavland.ros.mavros_msgs import CommandBool, PositionTarget, SetMode, State
+        from uavland.backends.ros.mavros_msgs import CommandBool, PositionTarget, SetMode, State
 
         n = lambda rel: topics.name(self.ns, rel)  # noqa: E731
         latch = clock == "lockstep"  # in lockstep nothing moves between commands: late joiners need the last
@@ -206,7 +206,7 @@ class SimNode:
         self._setpoint(Setpoint(topics.vector(msg.pose.position), np.zeros(3)), msg)
 
     def _on_raw(self, msg) -> None:
-        from uavland.ros.mavros_msgs import PositionTarget as PT
+        from uavland.backends.ros.mavros_msgs import PositionTarget as PT
 
         mask = msg.type_mask
         use_position = not mask & (PT.IGNORE_PX | PT.IGNORE_PY | PT.IGNORE_PZ)
@@ -266,8 +266,8 @@ class SimNode:
 def run(namespace: str, clock: str, spawn, rate: float, offboard_loss: str, loss_timeout: float,
         publish_clock: bool = True, platform_path=None) -> int:  # fmt: skip
     """Start the node (its name follows the namespace, so several vehicles can run) and spin."""
-    from uavland.ros import require_ros
-    from uavland.ros.master import require_master
+    from uavland.backends.ros import require_ros
+    from uavland.backends.ros.master import require_master
 
     rospy = require_ros()
     ns = topics.check_namespace(namespace)

@@ -118,7 +118,7 @@ class RosMaster:
     def start(self) -> RosMaster:
         exe = shutil.which("rosmaster")
         if exe is None:
-            from uavland.ros import ROS_PACKAGES
+            from uavland.backends.ros import ROS_PACKAGES
 
             raise FileNotFoundError(
                 f"rosmaster not found on PATH: install ROS 1 with scripts/setup.sh or "
