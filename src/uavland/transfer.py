@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -32,18 +33,41 @@ from uavland.task import realism as rl
 from uavland.vehicle.iris import IrisParams
 
 
+class _RandomizationFunctions(NamedTuple):
+    """The randomisation's draws over a batch of vehicles, compiled (``_randomization_functions``)."""
+
+    #: (iris, keys) -> each episode's conditions (``dr.sample_episode``).
+    sample: Callable
+    #: (conditions) -> (conditions one control step on, this step's observation noise).
+    advance: Callable
+    #: (conditions) -> each vehicle's wind and gust force now, N, world.
+    force: Callable
+
+
 @functools.lru_cache(maxsize=8)
-def _randomization_functions(r: dr.Randomization, control_dt: float):
+def _randomization_functions(r: dr.Randomization, control_dt: float) -> _RandomizationFunctions:
     """The randomisation's draws over a batch of vehicles, compiled once per ``r``."""
-    return {
-        "sample": jax.jit(jax.vmap(lambda iris, k: dr.sample_episode(r, iris, k), in_axes=(None, 0))),
-        "advance": jax.jit(jax.vmap(lambda c: dr.advance(r, c, control_dt))),
-        "force": jax.jit(jax.vmap(dr.external_force)),
-    }
+    return _RandomizationFunctions(
+        sample=jax.jit(jax.vmap(lambda iris, k: dr.sample_episode(r, iris, k), in_axes=(None, 0))),
+        advance=jax.jit(jax.vmap(lambda c: dr.advance(r, c, control_dt))),
+        force=jax.jit(jax.vmap(dr.external_force)),
+    )
+
+
+class _RealismFunctions(NamedTuple):
+    """Realism's part of reset and step over a batch of vehicles, compiled (``_realism_functions``)."""
+
+    #: (preset, irises, true obs, keys) -> (episode state, first observation seen, hover trim).
+    sample: Callable
+    #: (preset, state, setpoints) -> (state, setpoint flown after the hold, setpoint held before
+    #: it, substeps it is held, wind + ground-effect force).
+    before: Callable
+    #: (preset, state, true obs) -> (state, the observation the agent sees).
+    observe: Callable
 
 
 @functools.lru_cache(maxsize=8)
-def _realism_functions(task: landing.LandingParams, control_dt: float, substeps: int):
+def _realism_functions(task: landing.LandingParams, control_dt: float, substeps: int) -> _RealismFunctions:
     """Realism's part of reset and step (as ``envs.functional``'s) over a batch of vehicles,
     compiled once per task; the preset is an argument (any preset, one compilation)."""
 
@@ -56,11 +80,11 @@ def _realism_functions(task: landing.LandingParams, control_dt: float, substeps:
         state, wind = rl.wind_force(r, state, control_dt)
         return state, flown, held, hold, wind + rl.ground_effect_force(r, task, state.iris, state.true_obs[0])
 
-    return {
-        "sample": jax.jit(jax.vmap(sample, in_axes=(None, 0, 0, 0))),
-        "before": jax.jit(jax.vmap(before, in_axes=(None, 0, 0))),
-        "observe": jax.jit(jax.vmap(lambda r, s, o: rl.observe(r, s, o, control_dt), in_axes=(None, 0, 0))),
-    }
+    return _RealismFunctions(
+        sample=jax.jit(jax.vmap(sample, in_axes=(None, 0, 0, 0))),
+        before=jax.jit(jax.vmap(before, in_axes=(None, 0, 0))),
+        observe=jax.jit(jax.vmap(lambda r, s, o: rl.observe(r, s, o, control_dt), in_axes=(None, 0, 0))),
+    )
 
 
 class _OneByOne:
@@ -163,7 +187,7 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
     # foot while its body origin is still above the touchdown height.
     stepper = stepping.Stepper(task, fleet, batched=True, contact_touchdown=collision)
     iris = fleet.sim.iris if isinstance(fleet, MujocoFleet) else IrisParams()
-    conditions = f["sample"](iris, jnp.stack(keys)) if r.enabled else None
+    conditions = f.sample(iris, jnp.stack(keys)) if r.enabled else None
     irises = None  # batched: the episodes' vehicles, where they are drawn
     if r.vehicle:
         irises = conditions.iris
@@ -173,7 +197,7 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         g = _realism_functions(task, fleet.control_dt, fleet.sim.substeps)
         if irises is None:
             irises = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x, jnp.float32), (n,)), iris)
-        episode, seen, trim = g["sample"](realism, irises, true_obs, jnp.stack(keys))
+        episode, seen, trim = g.sample(realism, irises, true_obs, jnp.stack(keys))
         irises = episode.iris
     if isinstance(fleet, MujocoFleet):
         vehicles = [iris] * n
@@ -196,12 +220,12 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         action = jnp.clip(jnp.asarray(policy(np.asarray(seen)), jnp.float32).reshape(n, 2), -1.0, 1.0)
         force, noise = None, 0.0
         if conditions is not None:
-            force = np.asarray(f["force"](conditions))
-            conditions, noise = f["advance"](conditions)
+            force = np.asarray(f.force(conditions))
+            conditions, noise = f.advance(conditions)
         setpoints = stepper.setpoint(seen, action)
         late = {}
         if episode is not None:  # the setpoint queue, the wind and the ground effect
-            episode, flown, held, hold, air = g["before"](realism, episode, jnp.asarray(setpoints))
+            episode, flown, held, hold, air = g.before(realism, episode, jnp.asarray(setpoints))
             setpoints, late = (
                 np.asarray(flown),
                 {"held_setpoints": np.asarray(held), "hold_substeps": np.asarray(hold)},
@@ -222,7 +246,7 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         done = done | terminated | truncated
         seen = true_obs  # what the agent sees next; the measures above use the truth
         if episode is not None:
-            episode, seen = g["observe"](realism, episode, true_obs)
+            episode, seen = g.observe(realism, episode, true_obs)
         seen = seen + noise
         trajectory.append(true_obs)
         if done.all() and (settled.all() or not collision):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -31,8 +32,29 @@ from uavland.vehicle.iris import IrisParams
 CARRY_SECONDS = 1.5
 
 
+class _Functions(NamedTuple):
+    """The moving task's functions over a batch of vehicles, compiled (``_functions``)."""
+
+    #: (starts) -> each deck's ``PlatformState`` at the start of an episode from there.
+    start: Callable
+    #: (decks) -> the decks one control step on.
+    advance: Callable
+    #: (positions, velocities, deck positions, deck velocities) -> the observations (eq. 1).
+    observe: Callable
+    #: (obs) -> the task's state at an episode's start.
+    task_start: Callable
+    #: (obs, actions) -> the velocity setpoints, m/s (beside the deck and below it: sinking).
+    setpoint: Callable
+    #: (state, actions, obs, heights) -> ``landing.transition`` with the deck's contact rules.
+    transition: Callable
+    #: (obs, contacts) -> obs with a foot's contact with the deck made a touchdown.
+    at_touchdown: Callable
+
+
 @functools.lru_cache(maxsize=8)
-def _functions(task: landing.LandingParams, motion: mp.PlatformMotion, control_dt: float, sink: float):
+def _functions(
+    task: landing.LandingParams, motion: mp.PlatformMotion, control_dt: float, sink: float
+) -> _Functions:
     """The moving task's functions (``uavland.envs.moving``'s) over a batch of vehicles."""
 
     def start(start_position):  # moving.reset_to without a key: the path from the start's bits
@@ -46,19 +68,19 @@ def _functions(task: landing.LandingParams, motion: mp.PlatformMotion, control_d
         down, on_deck = mp.contact(task, state.obs, obs, height)
         return landing.transition(task, state, action, obs, down=down, on_deck=on_deck)
 
-    return {
-        "start": jax.jit(jax.vmap(start)),
-        "advance": jax.jit(jax.vmap(lambda d: mp.advance(motion, task, d, control_dt))),
-        "observe": jax.jit(jax.vmap(lambda p, v, dp, dv: landing.observe(task, p, v, dp, dv))),
-        "task_start": jax.jit(jax.vmap(lambda o: landing.start(task, o))),
-        "setpoint": jax.jit(jax.vmap(setpoint)),
-        "transition": jax.jit(jax.vmap(transition)),
-        "at_touchdown": jax.jit(
+    return _Functions(
+        start=jax.jit(jax.vmap(start)),
+        advance=jax.jit(jax.vmap(lambda d: mp.advance(motion, task, d, control_dt))),
+        observe=jax.jit(jax.vmap(lambda p, v, dp, dv: landing.observe(task, p, v, dp, dv))),
+        task_start=jax.jit(jax.vmap(lambda o: landing.start(task, o))),
+        setpoint=jax.jit(jax.vmap(setpoint)),
+        transition=jax.jit(jax.vmap(transition)),
+        at_touchdown=jax.jit(
             lambda o, contact: o.at[:, 2].set(
                 jnp.where(contact, jnp.minimum(o[:, 2], task.gear_height), o[:, 2])
             )
         ),
-    }
+    )
 
 
 def evaluate_moving(
@@ -116,16 +138,16 @@ def _fly(policy, fleet: MovingPlatformFleet, starts, task, motion, on_substep, c
         starts = np.concatenate([starts, np.repeat(starts[:1], n - k, axis=0)])
     f = _functions(task, motion, fleet.control_dt, float(fleet.sim.px4.z_vel_max_down))
     fleet.set_vehicles([fleet.sim.iris] * n)
-    deck = f["start"](jnp.asarray(starts, jnp.float32))
+    deck = f.start(jnp.asarray(starts, jnp.float32))
     fleet.reset(starts, platforms=(np.asarray(deck.position), np.asarray(deck.velocity)))
     feed_forward = getattr(policy, "uses_platform_velocity", False)
 
     def observe():
         position, velocity = fleet.read()
-        return f["observe"](jnp.asarray(position), jnp.asarray(velocity), deck.position, deck.velocity)
+        return f.observe(jnp.asarray(position), jnp.asarray(velocity), deck.position, deck.velocity)
 
     obs = observe()
-    state = f["task_start"](obs)
+    state = f.task_start(obs)
     done = np.zeros(n, bool)
     touched = np.zeros(n, bool)
     total = np.zeros(n)
@@ -138,15 +160,15 @@ def _fly(policy, fleet: MovingPlatformFleet, starts, task, motion, on_substep, c
         else:
             raw = policy(np.asarray(obs))
         action = jnp.clip(jnp.asarray(raw, jnp.float32).reshape(n, 2), -1.0, 1.0)
-        setpoints = np.asarray(f["setpoint"](obs, action))
-        deck = f["advance"](deck)
+        setpoints = np.asarray(f.setpoint(obs, action))
+        deck = f.advance(deck)
         fleet.step(setpoints, platforms=(np.asarray(deck.position), np.asarray(deck.velocity)), **step_kw)
         obs = observe()
         task_obs = obs
         if fleet.platform_collision:  # a foot on the deck is a touchdown (transfer.evaluate_on_backend)
-            task_obs = f["at_touchdown"](obs, jnp.asarray(fleet.platform_contact))
+            task_obs = f.at_touchdown(obs, jnp.asarray(fleet.platform_contact))
         height = jnp.asarray(fleet.read()[0][:, 2])
-        state, reward, terminated, truncated, info = f["transition"](state, action, task_obs, height)
+        state, reward, terminated, truncated, info = f.transition(state, action, task_obs, height)
         info = {**jax.tree.map(np.asarray, info), "length": np.asarray(state.step)}
         for name, value in info.items():
             end[name] = np.where(done, end.get(name, value), value)
@@ -159,7 +181,7 @@ def _fly(policy, fleet: MovingPlatformFleet, starts, task, motion, on_substep, c
             break
     armed = not touched.all()
     for _ in range(carry_steps):  # the decks move on; landed vehicles ride them
-        deck = f["advance"](deck)
+        deck = f.advance(deck)
         fleet.step(np.zeros((n, 3)), armed=armed,
                    platforms=(np.asarray(deck.position), np.asarray(deck.velocity)), **step_kw)  # fmt: skip
         trajectory.append(np.asarray(observe()))
@@ -209,13 +231,13 @@ class MovingPlatformBackend:
 
     def reset(self, position, motors_running: bool = True) -> None:
         start = np.asarray(position, np.float64)[None]
-        self._deck = self._f["start"](jnp.asarray(start, jnp.float32))
+        self._deck = self._f.start(jnp.asarray(start, jnp.float32))
         self.fleet.reset(start, motors_running=motors_running, platforms=self._platforms())
 
     def step(self, velocity_setpoint, armed: bool = True, external_force=None) -> None:
         if self._deck is None:
             raise RuntimeError("call reset() before step()")
-        self._deck = self._f["advance"](self._deck)
+        self._deck = self._f.advance(self._deck)
         force = None if external_force is None else np.asarray(external_force)[None]
         self.fleet.step(np.asarray(velocity_setpoint)[None], armed=armed, external_force=force,
                         platforms=self._platforms())  # fmt: skip

@@ -27,7 +27,7 @@ import numpy as np
 from uavland.backends.base import Backend
 from uavland.task import landing
 from uavland.task import moving_platform as mp
-from uavland.task.stepping import Stepper
+from uavland.task.stepping import Compiled, Stepper
 from uavland.vehicle.px4 import PX4Params
 
 #: m/s, PX4's MPC_Z_VEL_MAX_DN: how fast a vehicle beside the deck sinks to the ground (as
@@ -36,7 +36,10 @@ SINK_RATE = PX4Params().z_vel_max_down
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(task: landing.LandingParams, sink: float) -> dict:
+def _compiled(task: landing.LandingParams, sink: float) -> Compiled:
+    """The moving task's functions for one vehicle, compiled once per task and sink rate; ``start``
+    and ``advance`` take what ``MovingStepper.measure`` gives (no ``observe``: it needs the deck)."""
+
     def start(position, velocity, deck_position, deck_velocity):
         return landing.start(task, landing.observe(task, position, velocity, deck_position, deck_velocity))
 
@@ -52,7 +55,7 @@ def _compiled(task: landing.LandingParams, sink: float) -> dict:
         )
         return state, obs, reward, terminated, truncated, info
 
-    return {"start": jax.jit(start), "setpoint": jax.jit(setpoint), "advance": jax.jit(advance)}
+    return Compiled(observe=None, start=jax.jit(start), setpoint=jax.jit(setpoint), advance=jax.jit(advance))
 
 
 def has_platform(backend) -> bool:
@@ -74,7 +77,7 @@ class MovingStepper(Stepper):
         self.sink_rate = float(sink_rate)
         super().__init__(task, backend)
 
-    def compile(self, task: landing.LandingParams, batched: bool) -> dict:
+    def compile(self, task: landing.LandingParams, batched: bool) -> Compiled:
         if batched:
             raise ValueError("MovingStepper flies one vehicle")
         return _compiled(task, self.sink_rate)

@@ -19,6 +19,7 @@ The task's functions are compiled once per task, its parameters constants of the
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
@@ -54,8 +55,21 @@ def _observe_and_transition(task: landing.LandingParams, state, action, position
     return state, obs, reward, terminated, truncated, info
 
 
+class Compiled(NamedTuple):
+    """A task's step functions, compiled (``Stepper.compile``): what ``Stepper`` calls."""
+
+    #: (position, velocity) -> the observation (eq. 1); None where it needs more (a moving deck).
+    observe: Callable | None
+    #: (*measure()) -> the task's state at an episode's start (its ``obs`` the first observation).
+    start: Callable
+    #: (obs, action) -> the world-frame velocity setpoint, m/s.
+    setpoint: Callable
+    #: (state, action, *measure()) -> (state, obs, reward, terminated, truncated, info).
+    advance: Callable
+
+
 @functools.lru_cache(maxsize=16)
-def _compiled(task: landing.LandingParams, batched: bool) -> dict:
+def _compiled(task: landing.LandingParams, batched: bool) -> Compiled:
     """The task's functions for one vehicle or (``batched``) a fleet, compiled once per task. Each
     of ``start`` and ``advance`` takes what ``Stepper.measure`` gives."""
     batch = jax.vmap if batched else (lambda fn: fn)
@@ -63,12 +77,12 @@ def _compiled(task: landing.LandingParams, batched: bool) -> dict:
     def start(position, velocity, contact):  # contact: none before the first step
         return landing.start(task, landing.observe(task, position, velocity))
 
-    return {
-        "observe": jax.jit(batch(functools.partial(landing.observe, task))),
-        "start": jax.jit(batch(start)),
-        "setpoint": jax.jit(batch(functools.partial(landing.velocity_setpoint, task))),
-        "advance": jax.jit(batch(functools.partial(_observe_and_transition, task))),
-    }
+    return Compiled(
+        observe=jax.jit(batch(functools.partial(landing.observe, task))),
+        start=jax.jit(batch(start)),
+        setpoint=jax.jit(batch(functools.partial(landing.velocity_setpoint, task))),
+        advance=jax.jit(batch(functools.partial(_observe_and_transition, task))),
+    )
 
 
 def python_info(info: dict) -> dict:
@@ -85,8 +99,8 @@ class Stepper:
     ``contact_touchdown``: a gear contact with the platform during a step (the backend's
     ``platform_contact``: MuJoCo with ``platform_collision``) is a touchdown.
 
-    A task of its own on the same path overrides ``compile`` (its compiled ``start``, ``setpoint``
-    and ``advance``) and ``measure`` (what they read from the backend)."""
+    A task of its own on the same path overrides ``compile`` (its ``Compiled`` functions) and
+    ``measure`` (what they read from the backend)."""
 
     compile = staticmethod(_compiled)
 
@@ -111,25 +125,25 @@ class Stepper:
 
     def start(self) -> tuple[landing.TaskState, np.ndarray]:
         """A new episode from where the vehicle is now (after the caller's own reset)."""
-        state = self._f["start"](*self.measure())
+        state = self._f.start(*self.measure())
         return state, np.asarray(state.obs)
 
     def observe(self, position, velocity) -> np.ndarray:
         """The observation of a vehicle at ``position`` with ``velocity`` (world, m, m/s)."""
         position, velocity = jnp.asarray(position, jnp.float32), jnp.asarray(velocity, jnp.float32)
-        return np.asarray(self._f["observe"](position, velocity))
+        return np.asarray(self._f.observe(position, velocity))
 
     def setpoint(self, obs, action) -> np.ndarray:
         """The world-frame velocity setpoint (m/s) for ``action`` at ``obs`` (the observation the
         agent acted on)."""
         obs, action = jnp.asarray(obs, jnp.float32), jnp.asarray(action, jnp.float32)
-        return np.asarray(self._f["setpoint"](obs, action))
+        return np.asarray(self._f.setpoint(obs, action))
 
     def advance(self, state: landing.TaskState, action, setpoint, **step_options) -> Transition:
         """Fly ``setpoint`` for one control step (``Backend.step(setpoint, **step_options)``: e.g. a
         fleet's ``external_force``), then observe and score the step of ``action``."""
         self.backend.step(setpoint, **step_options)
-        state, *out = self._f["advance"](state, jnp.asarray(action, jnp.float32), *self.measure())
+        state, *out = self._f.advance(state, jnp.asarray(action, jnp.float32), *self.measure())
         obs, reward, terminated, truncated, info = jax.device_get(out)
         if self.batched:
             info = {k: np.asarray(v) for k, v in info.items()}
