@@ -28,18 +28,8 @@ LAYERS = {
     "uavland.cli": 6,
 }  # fmt: skip
 
-#: (importer, imported) pairs that break the layering today (issue 12, "Shape"), each with why.
-KNOWN_UPWARD = {
-    # MuJoCo's scene is built from plain geometry (model.build_mjcf), but MujocoFleet still holds
-    # the task it is flown for (``fleet.task``, default LandingParams()) because the harnesses
-    # read it there: cli/render_commands.py and backends/mujoco/{render,moving}.py. They should
-    # take the task themselves (issue 12: "backends/mujoco/{model,sim}.py take LandingParams").
-    ("uavland.backends.mujoco.sim", "uavland.task.landing"),
-    # render_landings' default episode is the static task's harness (uavland.transfer); it goes
-    # when `uavland render` (cli/render_commands.py, being reworked) passes that fly= as it does
-    # the moving task's.
-    ("uavland.backends.mujoco.render", "uavland.transfer"),
-}
+#: (importer, imported) pairs that break the layering today, each with why (none since issue 12, "Shape").
+KNOWN_UPWARD: set[tuple[str, str]] = set()
 #: Import cycles known today (sorted module lists), each with why.
 KNOWN_CYCLES: set[tuple[str, ...]] = set()
 

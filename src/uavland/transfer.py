@@ -11,7 +11,8 @@ sensor noise are drawn from its key with the same functions the training path us
 holds for ``realism`` (``uavland.task.realism``, docs/realism.md): the estimate, the latency of
 observations and setpoints, wind, ground effect and the episode's vehicle come from the same
 functions and keys as on the embedded simulator (``envs.functional``), the forces through
-``xfrc_applied`` as every external force here.
+``xfrc_applied`` as every external force here. ``film(task)`` is the episode ``uavland render``
+films (``uavland.backends.mujoco.render.render_landings``'s ``fly``).
 """
 
 from __future__ import annotations
@@ -125,14 +126,15 @@ def evaluate_on_backend(
     ``platform_collision``).
 
     ``policy`` maps a batch of observations (k, 6) to actions (k, 2) (numpy or JAX; actions are
-    clipped to [-1, 1] as the task does). A ``MujocoFleet`` of any size flies the starts in
-    chunks of its size; another ``Backend`` one at a time. With ``randomization`` (needs ``key``),
-    each episode draws its vehicle (``MujocoFleet`` only), wind and observation noise. With
-    ``realism`` (a preset name or ``Realism``; needs ``key`` and a ``MujocoFleet``) the policy
-    sees the preset's estimate and its setpoints arrive late, under the preset's air and vehicle:
-    with the keys ``envs.functional.reset_to`` gets (``jax.random.split(key, n)``), the episodes
-    draw what the embedded simulator's draw. ``on_substep(fleet)`` runs after every physics step
-    (``MujocoFleet`` only; videos use it)."""
+    clipped to [-1, 1] as the task does). ``task`` (default ``LandingParams()``): a ``MujocoFleet``
+    must be built for its platform and gear height (the fleet knows no task). A ``MujocoFleet`` of
+    any size flies the starts in chunks of its size; another ``Backend`` one at a time. With
+    ``randomization`` (needs ``key``), each episode draws its vehicle (``MujocoFleet`` only), wind
+    and observation noise. With ``realism`` (a preset name or ``Realism``; needs ``key`` and a
+    ``MujocoFleet``) the policy sees the preset's estimate and its setpoints arrive late, under the
+    preset's air and vehicle: with the keys ``envs.functional.reset_to`` gets
+    (``jax.random.split(key, n)``), the episodes draw what the embedded simulator's draw.
+    ``on_substep(fleet)`` runs after every physics step (``MujocoFleet`` only; videos use it)."""
     r = randomization or dr.OFF
     realism = rl.from_options(realism)
     starts = np.asarray(starts, np.float64)
@@ -151,12 +153,13 @@ def evaluate_on_backend(
                 raise ValueError(f"{what} needs a MujocoFleet or MujocoBackend, got {type(backend).__name__}")
     elif record_impact and not fleet.platform_collision:
         raise ValueError("record_impact needs platform_collision=True")
-    task = task or getattr(fleet, "task", None) or landing.LandingParams()
+    task = task or landing.LandingParams()
     scene = (task.platform, task.gear_height)
     if isinstance(fleet, MujocoFleet) and scene != (fleet.platform, fleet.gear_height):
         raise ValueError(
             "the task's platform (platform_center, platform_half_size, red_half_size) or gear_height "
-            "differ from the MuJoCo scene's: build the fleet with MujocoFleet(task=...) for this task"
+            "differ from the MuJoCo scene's: build the fleet for this task, "
+            "MujocoFleet(n, platform=task.platform, gear_height=task.gear_height)"
         )
     keyed = r.enabled or realism is not None
     keys = jax.random.split(key, len(starts)) if keyed else [None] * len(starts)
@@ -281,7 +284,8 @@ def evaluate_on_mujoco(
     task = task or landing.LandingParams()
     starts = np.asarray(starts)
     realism = rl.from_options(realism)
-    fleet = MujocoFleet(min(vehicles, len(starts)), task=task, platform_collision=platform_collision)
+    fleet = MujocoFleet(min(vehicles, len(starts)), platform=task.platform, gear_height=task.gear_height,
+                        platform_collision=platform_collision)  # fmt: skip
     key = jax.random.PRNGKey(seed) if randomization is not None and randomization.enabled else None
     if realism is not None:  # condition_keys' key: split apart from the starts' keys
         key = jax.random.fold_in(jax.random.PRNGKey(seed), 1)
@@ -295,3 +299,15 @@ def evaluate_on_mujoco(
         if impact is not None:  # the landing's impact: a measure only a contact can give
             results[name]["peak_platform_force"] = float(np.mean(impact[np.asarray(episodes.landed, bool)]))
     return results
+
+
+def film(task: landing.LandingParams | None = None) -> Callable:
+    """The ``fly`` of ``uavland.backends.mujoco.render.render_landings`` for the static task: one
+    episode of ``task`` (default ``LandingParams()``) by ``evaluate_on_backend``, on a fleet built
+    for its platform and gear height."""
+    task = task or landing.LandingParams()
+
+    def fly(policy, fleet: MujocoFleet, start, on_substep):
+        return evaluate_on_backend(policy, fleet, start, task=task, on_substep=on_substep)
+
+    return fly

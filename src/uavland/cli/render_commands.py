@@ -109,14 +109,16 @@ def run_render(args) -> int:
             )
             backend = "embedded"
     if backend == "mujoco":
-        fly = None
+        scene = {"platform": task.platform, "gear_height": task.gear_height}  # the fleet knows no task
         if moving:  # the moving deck is real: it always collides (docs/moving.md)
             from uavland.backends.mujoco.moving import MovingPlatformFleet
             from uavland.envs.moving_mujoco import film
 
-            fleet, fly = MovingPlatformFleet(1, task=task), film(motion)
+            fleet, fly = MovingPlatformFleet(1, **scene), film(motion, task)
         else:
-            fleet = MujocoFleet(1, task=task, platform_collision=args.platform_collision)
+            from uavland.transfer import film
+
+            fleet, fly = MujocoFleet(1, **scene, platform_collision=args.platform_collision), film(task)
         frames, episodes = render_landings(
             policy, starts, fleet, args.width, args.height, args.fps, args.view, args.shadows, fly=fly
         )

@@ -108,11 +108,13 @@ def evaluate_moving(
     rides the deck (``uavland render`` films it)."""
     if not isinstance(fleet, MovingPlatformFleet):
         raise ValueError(f"the moving task needs a MovingPlatformFleet, got {type(fleet).__name__}")
-    motion = mp.check_motion(motion or mp.PlatformMotion(), fleet.task)
-    task = task or fleet.task
-    if any(getattr(task, name) != getattr(fleet.task, name) for name in
-           ("platform_center", "platform_half_size", "red_half_size", "gear_height")):  # fmt: skip
-        raise ValueError("the task's platform and gear differ from the fleet's scene: build it with task=...")
+    task = task or landing.LandingParams()
+    motion = mp.check_motion(motion or mp.PlatformMotion(), task)
+    if (task.platform, task.gear_height) != (fleet.platform, fleet.gear_height):
+        raise ValueError(
+            "the task's platform and gear differ from the fleet's scene: build it for the task, "
+            "MovingPlatformFleet(n, platform=task.platform, gear_height=task.gear_height)"
+        )
     if not (isinstance(carry_steps, int) and carry_steps >= 0):
         raise ValueError(f"carry_steps must be an int >= 0, got {carry_steps!r}")
     starts = np.asarray(starts, np.float64)
@@ -206,7 +208,9 @@ def evaluate_moving_on_mujoco(
 
     task = task or landing.LandingParams()
     starts = np.asarray(starts)
-    fleet = MovingPlatformFleet(min(vehicles, len(starts)), task=task)
+    fleet = MovingPlatformFleet(
+        min(vehicles, len(starts)), platform=task.platform, gear_height=task.gear_height
+    )
     return {name: summarize(evaluate_moving(p, fleet, starts, motion, task)) for name, p in policies.items()}
 
 
@@ -221,11 +225,16 @@ class MovingPlatformBackend:
 
     def __init__(self, motion: mp.PlatformMotion | None = None, platform_collision: bool = True,
                  sim: SimParams | None = None, task: landing.LandingParams | None = None):  # fmt: skip
-        self.fleet = MovingPlatformFleet(1, sim=sim, task=task, platform_collision=platform_collision)
-        self.motion = mp.check_motion(motion or mp.PlatformMotion(), self.fleet.task)
+        #: The task flown (its platform and gear height the scene's).
+        self.task = task or landing.LandingParams()
+        self.fleet = MovingPlatformFleet(
+            1, sim=sim, platform=self.task.platform, gear_height=self.task.gear_height,
+            platform_collision=platform_collision,
+        )  # fmt: skip
+        self.motion = mp.check_motion(motion or mp.PlatformMotion(), self.task)
         self.control_dt = self.fleet.control_dt
         self._f = _functions(
-            self.fleet.task, self.motion, self.control_dt, float(self.fleet.sim.px4.z_vel_max_down)
+            self.task, self.motion, self.control_dt, float(self.fleet.sim.px4.z_vel_max_down)
         )
         self._deck = None
 
@@ -261,15 +270,19 @@ class MovingPlatformBackend:
         return np.asarray(self._deck.position, np.float64), np.asarray(self._deck.velocity, np.float64)
 
 
-def film(motion: mp.PlatformMotion | None = None, carry_seconds: float = CARRY_SECONDS) -> Callable:
+def film(
+    motion: mp.PlatformMotion | None = None,
+    task: landing.LandingParams | None = None,
+    carry_seconds: float = CARRY_SECONDS,
+) -> Callable:
     """The ``fly`` of ``uavland.backends.mujoco.render.render_landings`` for the moving task: an
-    episode on ``motion``'s path, filmed ``carry_seconds`` on after it ends (a landed vehicle
-    riding the deck)."""
+    episode of ``task`` (default ``LandingParams()``) on ``motion``'s path, filmed
+    ``carry_seconds`` on after it ends (a landed vehicle riding the deck), on a fleet built for
+    the task's platform and gear height."""
+    task = task or landing.LandingParams()
 
     def fly(policy, fleet: MujocoFleet, start, on_substep):
         carry = round(carry_seconds / fleet.control_dt)
-        return evaluate_moving(
-            policy, fleet, start, motion, fleet.task, on_substep=on_substep, carry_steps=carry
-        )
+        return evaluate_moving(policy, fleet, start, motion, task, on_substep=on_substep, carry_steps=carry)
 
     return fly

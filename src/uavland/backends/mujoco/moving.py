@@ -20,6 +20,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from uavland.backends.base import Platform
 from uavland.backends.embedded import SimParams
 from uavland.backends.mujoco.model import platform_name
 from uavland.backends.mujoco.sim import MujocoFleet
@@ -40,7 +41,7 @@ def hermite(p0, v0, p1, v1, s: float, h: float) -> tuple[np.ndarray, np.ndarray]
 class MovingPlatformFleet(MujocoFleet):
     """n irises, each over its own driven platform (module docstring). As ``MujocoFleet``, with
     ``platforms=(positions, velocities)`` ((n, 3) each: the platforms' top centres, world) at
-    ``reset`` (where they start; default at ``task.platform_center``, still) and at ``step``
+    ``reset`` (where they start; default at ``platform.center``, still) and at ``step``
     (where they are at the step's end; default: they stand still)."""
 
     moving = True
@@ -49,17 +50,20 @@ class MovingPlatformFleet(MujocoFleet):
         self,
         n: int = 1,
         sim: SimParams | None = None,
-        task=None,
+        platform: Platform | None = None,
+        gear_height: float | None = None,
         platform_collision: bool = True,
     ):
-        super().__init__(n, sim=sim, task=task, platform_collision=platform_collision)
+        super().__init__(
+            n, sim=sim, platform=platform, gear_height=gear_height, platform_collision=platform_collision
+        )
         names = [platform_name(i) for i in range(n)]
         self._platform_geoms = np.array([self.model.geom(name).id for name in names])
         self._platform_bodies = np.array([self.model.body(name).id for name in names])
         slides = [[self.model.joint(f"{name}_{axis}") for axis in "xyz"] for name in names]
         self._platform_qpos = np.array([[j.qposadr[0] for j in row] for row in slides])
         self._platform_qvel = np.array([[j.dofadr[0] for j in row] for row in slides])
-        self._origin = np.asarray(self.task.platform_center, np.float64)
+        self._origin = np.asarray(self.platform.center, np.float64)
         self._is_platform = np.zeros(self.model.ngeom, bool)  # geom id -> is a platform
         self._is_platform[self._platform_geoms] = True
         self._qpos_flat, self._qvel_flat = self._platform_qpos.ravel(), self._platform_qvel.ravel()

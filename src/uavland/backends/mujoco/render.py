@@ -7,9 +7,10 @@ is no GPU: Debian's libegl1, libegl-mesa0, libopengl0 and libgl1-mesa-dri, which
 
 Frames are taken every few physics steps (real time at ``fps``), so a video shows the vehicle
 tilting between the agent's 10 Hz decisions. ``uavland render`` writes them as MP4 or GIF.
-How an episode is flown is ``render_landings``'s ``fly`` (default: the static task,
-``transfer.evaluate_on_backend``; ``uavland.envs.moving_mujoco.film``: the moving platform, which
-moves in the video and carries a landed vehicle on).
+How an episode is flown is ``render_landings``'s ``fly``, the task's harness, which the caller
+gives (``uavland.transfer.film``: the static task; ``uavland.envs.moving_mujoco.film``: the moving
+platform, which moves in the video and carries a landed vehicle on): this module knows the scene,
+not the task.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import mujoco
 import numpy as np
 
 from uavland.backends.mujoco.sim import MujocoFleet
-from uavland.transfer import evaluate_on_backend
 
 #: Seconds of the last frame held after each landing.
 HOLD_SECONDS = 0.6
@@ -62,7 +62,7 @@ def _draw_path(scene: mujoco.MjvScene, points: list[np.ndarray]) -> None:
 
 
 class FrameRecorder:
-    """An ``on_substep`` callback for ``evaluate_on_backend`` that renders every few steps."""
+    """An ``on_substep`` callback (``MujocoFleet.step``'s) that renders every few physics steps."""
 
     def __init__(
         self,
@@ -136,12 +136,14 @@ def render_landings(
     fps: int = 25,
     view: str = "chase",
     shadows: bool = False,
-    fly: Callable | None = None,
+    *,
+    fly: Callable,
 ):
     """Fly one evaluation episode of ``policy`` from each start on MuJoCo and film them one after
     another. Returns ``(frames, Episodes)``: RGB (height, width, 3) uint8 frames at ``fps``.
-    ``fly(policy, fleet, start, on_substep)`` flies one episode from a (1, 3) start and returns
-    its ``Episodes`` (default: the static task, ``evaluate_on_backend``)."""
+    ``fly(policy, fleet, start, on_substep)`` flies one episode of the task from a (1, 3) start
+    and returns its ``Episodes`` (``uavland.transfer.film(task)``: the static task;
+    ``uavland.envs.moving_mujoco.film(motion, task)``: the moving one)."""
     fleet = fleet or MujocoFleet(1)
     if fleet.n != 1:
         raise ValueError(f"render_landings films one vehicle at a time; got a fleet of {fleet.n}")
@@ -153,12 +155,7 @@ def render_landings(
             fleet.reset(start[None])
             recorder.path.append(start.copy())
             recorder.hold(0.3)
-            if fly is not None:
-                episode = fly(policy, fleet, start[None], recorder)
-            else:
-                episode = evaluate_on_backend(
-                    policy, fleet, start[None], task=fleet.task, on_substep=recorder
-                )
+            episode = fly(policy, fleet, start[None], recorder)
             episodes.append(episode)
             recorder.hold(caption=f"episode {i + 1}: {_outcome(episode)}, touchdown "
                                   f"{float(episode.touchdown_speed[0]):.2f} m/s, "

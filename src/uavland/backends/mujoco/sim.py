@@ -21,12 +21,16 @@ import mujoco
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
+from uavland.backends.base import Platform
 from uavland.backends.embedded import SimParams
 from uavland.backends.mujoco.model import build_mjcf, vehicle_name
 from uavland.struct import replace
-from uavland.task.landing import LandingParams
 from uavland.vehicle import geometry, motors, px4
 from uavland.vehicle.iris import IrisParams
+
+#: Where the vehicles hover until the first ``reset``, world, m: 3 m up over the origin (the task's
+#: default start height; a harness resets the fleet to its starts before flying it).
+_PARKED = (0.0, 0.0, 3.0)
 
 
 def _flat(tree) -> jnp.ndarray:
@@ -68,8 +72,15 @@ class MujocoFleet:
     Args:
         n: number of vehicles.
         sim: the embedded simulator's parameters (the iris, PX4 gains, physics and control step).
-        task: the task's parameters (platform geometry and gear height for the scene).
+        platform: the platform's geometry (default ``Platform()``, the paper's); pass the task's
+            (``LandingParams.platform``).
+        gear_height: m, the body origin's height above the feet (default ``sim.iris.gear_height``);
+            pass the task's (``LandingParams.gear_height``).
         platform_collision: the platform is a contact surface (default off, as in the paper).
+
+    The fleet knows the scene's geometry, not the task: the harnesses that fly a task on it
+    (``uavland.transfer``, ``uavland.envs.moving_mujoco``) take the task themselves and check that
+    its platform and gear height are the fleet's.
     """
 
     #: The scene of uavland/MovingPlatform-v0 (``model.build_mjcf(moving=True)``): set by
@@ -80,16 +91,17 @@ class MujocoFleet:
         self,
         n: int = 1,
         sim: SimParams | None = None,
-        task: LandingParams | None = None,
+        platform: Platform | None = None,
+        gear_height: float | None = None,
         platform_collision: bool = False,
     ):
         self.sim = sim or SimParams()
-        self.task = task or LandingParams()
         self.n = n
         self.platform_collision = bool(platform_collision)
         self.control_dt = self.sim.control_dt
-        #: The scene's geometry, plain (``model.build_mjcf``): the task's platform and gear height.
-        self.platform, self.gear_height = self.task.platform, self.task.gear_height
+        #: The scene's geometry, plain (``model.build_mjcf``): the platform and the gear height.
+        self.platform = platform or Platform()
+        self.gear_height = float(self.sim.iris.gear_height if gear_height is None else gear_height)
         scene = build_mjcf(self.sim, self.platform, self.platform_collision, n_vehicles=n, moving=self.moving,
                            gear_height=self.gear_height)  # fmt: skip
         self.model = mujoco.MjModel.from_xml_string(scene)
@@ -108,7 +120,7 @@ class MujocoFleet:
         # [quaternion, linear velocity, angular velocity] of each vehicle in (qpos, qvel) order.
         self._state_index = np.concatenate([self._qpos[:, 3:], self._qvel + self.model.nq], axis=1)
         self.set_vehicles([self.sim.iris] * n)
-        self.reset(np.tile([0.0, 0.0, self.task.start_altitude], (n, 1)))
+        self.reset(np.tile(_PARKED, (n, 1)))
 
     # -- vehicles ---------------------------------------------------------------------------
     def set_vehicles(self, irises: list[IrisParams]) -> None:
@@ -267,12 +279,13 @@ class MujocoBackend:
     """One iris in MuJoCo behind the ``Backend`` interface (``LandingEnv(backend="mujoco")``).
 
     Keyword options (``backend_options``): ``platform_collision`` (default False), ``sim``
-    (``SimParams``), ``task`` (``LandingParams``: pass the env's task when its platform is not
-    the default one)."""
+    (``SimParams``), ``platform`` (a ``backends.base.Platform``) and ``gear_height`` (m): pass the
+    env's task's (``task.platform``, ``task.gear_height``) when they are not the defaults."""
 
     def __init__(self, platform_collision: bool = False, sim: SimParams | None = None,
-                 task: LandingParams | None = None):  # fmt: skip
-        self.fleet = MujocoFleet(1, sim=sim, task=task, platform_collision=platform_collision)
+                 platform: Platform | None = None, gear_height: float | None = None):  # fmt: skip
+        self.fleet = MujocoFleet(1, sim=sim, platform=platform, gear_height=gear_height,
+                                 platform_collision=platform_collision)  # fmt: skip
         self.control_dt = self.fleet.control_dt
 
     def reset(self, position, motors_running: bool = True) -> None:
