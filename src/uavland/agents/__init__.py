@@ -1,8 +1,10 @@
 """The agents: DDPG, TD3, SAC (learned temperature) and SAC-V (the paper's V-network form).
 
-Each algorithm is a module with the same four names: ``State``, ``init(config, key, obs_size,
-action_size)``, ``explore(config, state, obs, key)`` and ``update(config, state, batch, key) ->
-(state, metrics)``. ``ALGORITHMS`` is the registry of them: one ``Algorithm`` per name of
+Each algorithm is a module with the same five names: ``State``, ``init(config, key, obs_size,
+action_size)``, ``explore(config, state, obs, key)``, ``update(config, state, batch, key) ->
+(state, metrics)`` and ``optimizers(config)``, each network's optax optimiser, built from the
+config there only, for both ``init`` and ``update`` (``State`` holds their ``optax.OptState``s).
+``ALGORITHMS`` is the registry of them: one ``Algorithm`` per name of
 ``uavland.agents.names.ALGORITHMS``, with its module, its config class and how its actor gives
 the deterministic action. Everything else is shared: ``networks``, ``replay``, ``common``; the two
 training paths ``fast`` (the embedded simulator, one compiled function, vmappable over seeds) and
@@ -51,6 +53,10 @@ class Algorithm:
     @property
     def update(self):
         return self.module.update
+
+    @property
+    def optimizers(self):
+        return self.module.optimizers
 
     def act(self, actor, obs):
         """The deterministic action in [-1, 1] of the actor's layers ``actor`` (evaluation and

@@ -32,6 +32,9 @@ def adam(learning_rate: float) -> optax.GradientTransformation:
     return optax.adam(learning_rate)
 
 
-def gradient_step(optimizer: optax.GradientTransformation, params, opt_state, grads):
+def gradient_step(
+    optimizer: optax.GradientTransformation, params, opt_state: optax.OptState, grads
+) -> tuple[object, optax.OptState]:
+    """One step of ``optimizer`` (an algorithm's ``optimizers(config)`` entry) on ``params``."""
     updates, opt_state = optimizer.update(grads, opt_state, params)
     return optax.apply_updates(params, updates), opt_state

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
+import optax
 
 from uavland.agents import common, networks
 from uavland.agents.config import DDPGConfig
@@ -17,9 +20,20 @@ class State:
     actor_target: list  # mu'
     critics: list  # Q, stacked (1, ...)
     critics_target: list  # Q'
-    actor_opt: tuple
-    critic_opt: tuple
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
     updates: jnp.ndarray  # () int32
+
+
+class Optimizers(NamedTuple):
+    actor: optax.GradientTransformation
+    critic: optax.GradientTransformation  # one for the stacked critics
+
+
+def optimizers(config: DDPGConfig) -> Optimizers:
+    """Each network's optimiser, built from the config here only (``init`` and ``update`` both
+    use these; TD3 too)."""
+    return Optimizers(actor=common.adam(config.actor_lr), critic=common.adam(config.critic_lr))
 
 
 def init(config: DDPGConfig, key: jax.Array, obs_size: int, action_size: int, n_critics: int = 1) -> State:
@@ -29,9 +43,9 @@ def init(config: DDPGConfig, key: jax.Array, obs_size: int, action_size: int, n_
     critics = networks.critics_init(
         kc, obs_size, action_size, config.hidden_sizes, n=n_critics, layer_norm=config.critic_layer_norm
     )
+    opt = optimizers(config)
     return State(
-        actor, actor, critics, critics,
-        common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),
+        actor, actor, critics, critics, opt.actor.init(actor), opt.critic.init(critics),
         jnp.zeros((), jnp.int32),
     )  # fmt: skip
 
@@ -58,12 +72,11 @@ def actor_loss(actor, critics, obs):
 
 def update(config: DDPGConfig, state: State, batch: Batch, key: jax.Array) -> tuple[State, dict]:
     del key  # DDPG's update is deterministic
+    opt = optimizers(config)
     (c_loss, q), grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critics, state, config, batch)
-    critics, critic_opt = common.gradient_step(
-        common.adam(config.critic_lr), state.critics, state.critic_opt, grads
-    )
+    critics, critic_opt = common.gradient_step(opt.critic, state.critics, state.critic_opt, grads)
     a_loss, grads = jax.value_and_grad(actor_loss)(state.actor, critics, batch.obs)
-    actor, actor_opt = common.gradient_step(common.adam(config.actor_lr), state.actor, state.actor_opt, grads)
+    actor, actor_opt = common.gradient_step(opt.actor, state.actor, state.actor_opt, grads)
     state = State(
         actor,
         common.soft_update(state.actor_target, actor, config.tau),  # eq. 9

@@ -8,8 +8,11 @@ The soft Bellman target is eq. 12 with V(s') written out as eq. 14 on the target
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
+import optax
 
 from uavland.agents import common, networks
 from uavland.agents.config import SACConfig
@@ -23,10 +26,25 @@ class State:
     critics: list  # Q_1, Q_2 stacked
     critics_target: list
     log_alpha: jnp.ndarray  # ()
-    actor_opt: tuple
-    critic_opt: tuple
-    alpha_opt: tuple
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    alpha_opt: optax.OptState
     updates: jnp.ndarray  # () int32
+
+
+class Optimizers(NamedTuple):
+    actor: optax.GradientTransformation
+    critic: optax.GradientTransformation  # one for the stacked critics
+    alpha: optax.GradientTransformation  # log alpha's (its state is kept when learn_alpha=False)
+
+
+def optimizers(config: SACConfig) -> Optimizers:
+    """Each network's optimiser, built from the config here only (``init`` and ``update`` both
+    use these)."""
+    return Optimizers(
+        actor=common.adam(config.actor_lr), critic=common.adam(config.critic_lr),
+        alpha=common.adam(config.alpha_lr),
+    )  # fmt: skip
 
 
 def init(config: SACConfig, key: jax.Array, obs_size: int, action_size: int) -> State:
@@ -36,10 +54,10 @@ def init(config: SACConfig, key: jax.Array, obs_size: int, action_size: int) -> 
         kc, obs_size, action_size, config.hidden_sizes, n=2, layer_norm=config.critic_layer_norm
     )
     log_alpha = jnp.log(jnp.asarray(config.alpha, jnp.float32))
+    opt = optimizers(config)
     return State(
-        actor, critics, critics, log_alpha,
-        common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),
-        common.adam(config.alpha_lr).init(log_alpha), jnp.zeros((), jnp.int32),
+        actor, critics, critics, log_alpha, opt.actor.init(actor), opt.critic.init(critics),
+        opt.alpha.init(log_alpha), jnp.zeros((), jnp.int32),
     )  # fmt: skip
 
 
@@ -78,23 +96,22 @@ def alpha_loss(log_alpha, log_prob, target_entropy):
 
 def update(config: SACConfig, state: State, batch: Batch, key: jax.Array) -> tuple[State, dict]:
     k_critic, k_actor = jax.random.split(key)
+    opt = optimizers(config)
     alpha = current_alpha(config, state)
     (c_loss, q), grads = jax.value_and_grad(critic_loss, has_aux=True)(
         state.critics, state, config, alpha, batch, k_critic
     )
-    critics, critic_opt = common.gradient_step(
-        common.adam(config.critic_lr), state.critics, state.critic_opt, grads
-    )
+    critics, critic_opt = common.gradient_step(opt.critic, state.critics, state.critic_opt, grads)
     (a_loss, log_prob), grads = jax.value_and_grad(actor_loss, has_aux=True)(
         state.actor, critics, alpha, batch.obs, k_actor
     )
-    actor, actor_opt = common.gradient_step(common.adam(config.actor_lr), state.actor, state.actor_opt, grads)
+    actor, actor_opt = common.gradient_step(opt.actor, state.actor, state.actor_opt, grads)
     log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
     if config.learn_alpha:
         action_size = batch.action.shape[-1]
         target_entropy = -float(action_size) if config.target_entropy is None else config.target_entropy
         grads = jax.grad(alpha_loss)(log_alpha, log_prob, target_entropy)
-        log_alpha, alpha_opt = common.gradient_step(common.adam(config.alpha_lr), log_alpha, alpha_opt, grads)
+        log_alpha, alpha_opt = common.gradient_step(opt.alpha, log_alpha, alpha_opt, grads)
     state = State(
         actor, critics, common.soft_update(state.critics_target, critics, config.tau), log_alpha,
         actor_opt, critic_opt, alpha_opt, state.updates + 1,

@@ -4,8 +4,11 @@ networks, a V network with a soft-updated target V, and a fixed (or scheduled) e
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
+import optax
 
 from uavland.agents import common, networks
 from uavland.agents.config import SACVConfig
@@ -13,7 +16,7 @@ from uavland.agents.replay import Batch
 from uavland.agents.sac import explore  # the same squashed-Gaussian sample
 from uavland.struct import pytree_dataclass
 
-__all__ = ["State", "explore", "init", "update"]
+__all__ = ["Optimizers", "State", "explore", "init", "optimizers", "update"]
 
 
 @pytree_dataclass
@@ -22,10 +25,25 @@ class State:
     critics: list  # q_0, q_1 stacked
     value: list  # V
     value_target: list  # V'
-    actor_opt: tuple
-    critic_opt: tuple
-    value_opt: tuple
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    value_opt: optax.OptState
     updates: jnp.ndarray  # () int32
+
+
+class Optimizers(NamedTuple):
+    actor: optax.GradientTransformation
+    critic: optax.GradientTransformation  # one for the stacked critics
+    value: optax.GradientTransformation
+
+
+def optimizers(config: SACVConfig) -> Optimizers:
+    """Each network's optimiser, built from the config here only (``init`` and ``update`` both
+    use these)."""
+    return Optimizers(
+        actor=common.adam(config.actor_lr), critic=common.adam(config.critic_lr),
+        value=common.adam(config.value_lr),
+    )  # fmt: skip
 
 
 def init(config: SACVConfig, key: jax.Array, obs_size: int, action_size: int) -> State:
@@ -35,10 +53,10 @@ def init(config: SACVConfig, key: jax.Array, obs_size: int, action_size: int) ->
         kc, obs_size, action_size, config.hidden_sizes, n=2, layer_norm=config.critic_layer_norm
     )
     value = networks.value_init(kv, obs_size, config.hidden_sizes)
+    opt = optimizers(config)
     return State(
-        actor, critics, value, value,
-        common.adam(config.actor_lr).init(actor), common.adam(config.critic_lr).init(critics),
-        common.adam(config.value_lr).init(value), jnp.zeros((), jnp.int32),
+        actor, critics, value, value, opt.actor.init(actor), opt.critic.init(critics),
+        opt.value.init(value), jnp.zeros((), jnp.int32),
     )  # fmt: skip
 
 
@@ -65,19 +83,18 @@ def actor_loss(actor, critics, alpha, obs, key):
 
 
 def update(config: SACVConfig, state: State, batch: Batch, key: jax.Array) -> tuple[State, dict]:
+    opt = optimizers(config)
     alpha = common.scheduled_alpha(config.alpha, config.alpha_end, config.alpha_decay_updates, state.updates)
     (c_loss, q), grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critics, state, config, batch)
-    critics, critic_opt = common.gradient_step(
-        common.adam(config.critic_lr), state.critics, state.critic_opt, grads
-    )
+    critics, critic_opt = common.gradient_step(opt.critic, state.critics, state.critic_opt, grads)
     (a_loss, (action, log_prob)), grads = jax.value_and_grad(actor_loss, has_aux=True)(
         state.actor, state.critics, alpha, batch.obs, key
     )
-    actor, actor_opt = common.gradient_step(common.adam(config.actor_lr), state.actor, state.actor_opt, grads)
+    actor, actor_opt = common.gradient_step(opt.actor, state.actor, state.actor_opt, grads)
     v_loss, grads = jax.value_and_grad(value_loss)(
         state.value, state.critics, alpha, batch.obs, action, log_prob
     )
-    value, value_opt = common.gradient_step(common.adam(config.value_lr), state.value, state.value_opt, grads)
+    value, value_opt = common.gradient_step(opt.value, state.value, state.value_opt, grads)
     state = State(
         actor, critics, value, common.soft_update(state.value_target, value, config.tau),  # theta_V' update
         actor_opt, critic_opt, value_opt, state.updates + 1,

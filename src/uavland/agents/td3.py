@@ -12,10 +12,10 @@ import jax.numpy as jnp
 
 from uavland.agents import common, ddpg, networks
 from uavland.agents.config import TD3Config
-from uavland.agents.ddpg import State, actor_loss, explore
+from uavland.agents.ddpg import Optimizers, State, actor_loss, explore, optimizers
 from uavland.agents.replay import Batch
 
-__all__ = ["State", "explore", "init", "update"]
+__all__ = ["Optimizers", "State", "explore", "init", "optimizers", "update"]
 
 
 def init(config: TD3Config, key: jax.Array, obs_size: int, action_size: int) -> State:
@@ -39,21 +39,18 @@ def critic_loss(critics, state: State, config: TD3Config, batch: Batch, key: jax
 
 
 def update(config: TD3Config, state: State, batch: Batch, key: jax.Array) -> tuple[State, dict]:
+    opt = optimizers(config)  # DDPG's: one for the actor, one for the twin critics
     (c_loss, q), grads = jax.value_and_grad(critic_loss, has_aux=True)(
         state.critics, state, config, batch, key
     )
-    critics, critic_opt = common.gradient_step(
-        common.adam(config.critic_lr), state.critics, state.critic_opt, grads
-    )
+    critics, critic_opt = common.gradient_step(opt.critic, state.critics, state.critic_opt, grads)
     updates = state.updates + 1
 
     def delayed(_):
         # The delayed actor (eq. 7 on Q_1) and the soft target updates (eqs. 8-9).
         first = jax.tree.map(lambda x: x[:1], critics)
         a_loss, grads = jax.value_and_grad(actor_loss)(state.actor, first, batch.obs)
-        actor, actor_opt = common.gradient_step(
-            common.adam(config.actor_lr), state.actor, state.actor_opt, grads
-        )
+        actor, actor_opt = common.gradient_step(opt.actor, state.actor, state.actor_opt, grads)
         return (
             actor, common.soft_update(state.actor_target, actor, config.tau),
             common.soft_update(state.critics_target, critics, config.tau), actor_opt, a_loss,
