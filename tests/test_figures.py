@@ -1,5 +1,8 @@
 """The figures say what they show: a trailing average, every flight whole with its start and its
-end visible, evaluation success beside reward, the references (pd, zero) as reference lines."""
+end visible, evaluation success beside reward, the references (pd, zero) as reference lines, the
+reward against environment steps on request (`uavland plot --x steps`)."""
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -115,4 +118,59 @@ def test_compare_figures_draw_references_as_lines_not_learners(tmp_path, monkeyp
     assert "sac" in labels and "pd (reference): 1.00" in labels and "zero (reference): 0.50" in labels
     assert sum(isinstance(c, PolyCollection) for c in success_ax.collections) == 1
     for fig in drawn.values():
+        plt.close(fig)
+
+
+def test_plot_draws_a_real_run_against_environment_steps(tmp_path, monkeypatch):
+    """`uavland plot RUN --x steps`: the reward curves stand at the cumulative episode lengths
+    episodes.jsonl logged, and each evaluation at the steps of the episode count it came after."""
+    from uavland.agents import config, run
+    from uavland.agents.run_log import EPISODES, EVALUATIONS, read_jsonl
+    from uavland.cli.main import main
+
+    small = config.default_config("sac", episodes=8, eval_every=4, eval_episodes=4)
+    small = dataclasses.replace(small, agent=dataclasses.replace(small.agent, hidden_sizes=(16, 16)))
+    folder = tmp_path / "run"
+    run.train(small, folder, progress=False)
+    drawn, reward_figure = [], plots.reward_figure
+
+    def keep(*args, **kwargs):  # the figure plot_run draws (and closes once saved)
+        drawn.append(reward_figure(*args, **kwargs))
+        return drawn[-1]
+
+    monkeypatch.setattr(plots, "reward_figure", keep)
+    assert main(["plot", str(folder), "--x", "steps", "--flights", "1"]) == 0
+    assert (folder / "reward.png").stat().st_size > 1000
+
+    episodes, evaluations = read_jsonl(folder / EPISODES), read_jsonl(folder / EVALUATIONS)
+    lengths = np.array([r["length"] for r in episodes])
+    assert len(lengths) == 8 and lengths.min() >= 1
+    steps = np.cumsum(lengths)
+    reward_ax, eval_ax = drawn[0].axes
+    for line in reward_ax.get_lines():  # the reward per episode and its trailing average
+        np.testing.assert_array_equal(line.get_xdata(), steps)
+    assert [e["episode"] for e in evaluations] == [4, 8]
+    rates = [
+        line for line in eval_ax.get_lines() if line.get_label() in ("on the platform", "on the red square")
+    ]
+    assert len(rates) == 2
+    for line in rates:
+        np.testing.assert_array_equal(line.get_xdata(), steps[[3, 7]])
+    assert eval_ax.get_xlabel() == plots.X_AXES["steps"]
+    # Episodes that touchdown ends early: the axis follows their lengths, not episodes x 40.
+    varied = [
+        {**r, "length": length} for r, length in zip(episodes, (40, 12, 40, 7, 40, 40, 25, 3), strict=True)
+    ]
+    fig = plots.reward_figure(varied, "sac", evaluations, x="steps")
+    np.testing.assert_array_equal(
+        fig.axes[0].get_lines()[1].get_xdata(), np.cumsum([40, 12, 40, 7, 40, 40, 25, 3])
+    )
+    assert list(fig.axes[1].get_lines()[0].get_xdata()) == [99, 207]
+    plt.close(fig)
+
+    default = plots.reward_figure(episodes, "sac", evaluations)  # the default axis: episodes
+    np.testing.assert_array_equal(default.axes[0].get_lines()[0].get_xdata(), np.arange(1, 9))
+    with pytest.raises(ValueError, match="x must be one of"):
+        plots.reward_figure(episodes, "sac", x="time")
+    for fig in (*drawn, default):
         plt.close(fig)

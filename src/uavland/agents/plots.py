@@ -1,4 +1,8 @@
-"""Figures of a run: reward per episode (the paper's Figs. 5-7) and 3-D evaluation flights."""
+"""Figures of a run: reward per episode (the paper's Figs. 5-7) and 3-D evaluation flights.
+
+The reward curve's x axis counts training episodes (the paper's), or with ``x="steps"``
+environment steps: the transitions flown by the end of each episode (episodes differ in length,
+touchdown ends them early), each evaluation at the steps of the episode count it came after."""
 
 from __future__ import annotations
 
@@ -29,11 +33,34 @@ def trailing_label(window: int = SMOOTHING_WINDOW) -> str:
     return f"trailing average (last {window} episodes)"
 
 
-def draw_evaluations(ax, evaluations: list[dict]) -> None:
-    """Success and red-zone rate of each periodic evaluation, with the solve thresholds dotted."""
+#: What the reward curve's x axis can count, and its label under each.
+X_AXES = {"episodes": "training episode", "steps": "environment steps in training (transitions)"}
+
+
+def cumulative_steps(episodes: list[dict]) -> np.ndarray:
+    """Environment steps (transitions) flown by the end of each logged training episode."""
+    if any("length" not in r for r in episodes):
+        raise ValueError(f"the {EPISODES} rows have no 'length': cannot draw against environment steps")
+    return np.cumsum(np.array([r["length"] for r in episodes], np.int64))
+
+
+def steps_after(episodes: list[dict], counts) -> np.ndarray:
+    """Environment steps flown after each of ``counts`` training episodes (0 after none): where
+    an evaluation logged at an episode count stands on the steps axis."""
+    steps = cumulative_steps(episodes)
+    at = {0: 0, **{int(r["episode"]): int(n) for r, n in zip(episodes, steps, strict=True)}}
+    missing = sorted({int(c) for c in counts} - set(at))
+    if missing:
+        raise ValueError(f"evaluations after episodes {missing[:5]}, which {EPISODES} does not have")
+    return np.array([at[int(c)] for c in counts], np.int64)
+
+
+def draw_evaluations(ax, evaluations: list[dict], x=None) -> None:
+    """Success and red-zone rate of each periodic evaluation, with the solve thresholds dotted;
+    at ``x`` (default: the evaluations' episode counts)."""
     from uavland.agents.results import SOLVE_RED_ZONE, SOLVE_SUCCESS
 
-    x = [e["episode"] for e in evaluations]
+    x = [e["episode"] for e in evaluations] if x is None else x
     panels = (("success_rate", "on the platform", SOLVE_SUCCESS, "tab:green"),
               ("red_zone_rate", "on the red square", SOLVE_RED_ZONE, "tab:red"))  # fmt: skip
     for key, name, threshold, color in panels:
@@ -44,35 +71,51 @@ def draw_evaluations(ax, evaluations: list[dict]) -> None:
     ax.legend(loc="lower right", fontsize=8, title="evaluation (dotted: solve threshold)", title_fontsize=8)
 
 
-def reward_figure(episodes: list[dict], algo: str, evaluations: list[dict] | None = None):
+def reward_figure(
+    episodes: list[dict], algo: str, evaluations: list[dict] | None = None, x: str = "episodes"
+):
     """Reward per episode and its trailing average; below it, with ``evaluations``, the periodic
-    evaluations' success and red-zone rates on the same episode axis."""
+    evaluations' success and red-zone rates on the same axis: training episodes, or with
+    ``x="steps"`` environment steps (``cumulative_steps``, ``steps_after``)."""
     import matplotlib.pyplot as plt
 
-    x = np.array([r["episode"] for r in episodes])
+    if x not in X_AXES:
+        raise ValueError(f"x must be one of {list(X_AXES)}, got {x!r}")
+    if x == "steps":
+        xs = cumulative_steps(episodes)
+    else:
+        xs = np.array([r["episode"] for r in episodes])
     y = np.array([r["episode_return"] for r in episodes])
     if evaluations:
         fig, (ax, ax_eval) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, height_ratios=(3, 2))
     else:
         fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(x, y, color="tab:blue", alpha=0.35, lw=0.8, label="reward per episode")
-    ax.plot(x, trailing_average(y), color="tab:blue", lw=2, label=trailing_label())
+    ax.plot(xs, y, color="tab:blue", alpha=0.35, lw=0.8, label="reward per episode")
+    ax.plot(xs, trailing_average(y), color="tab:blue", lw=2, label=trailing_label())
     ax.set(ylabel="reward (return of the episode)", title=f"Reward per episode of {algo.upper()}")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     if evaluations:
-        draw_evaluations(ax_eval, evaluations)
-        ax_eval.set_xlabel("training episode")
+        at = steps_after(episodes, [e["episode"] for e in evaluations]) if x == "steps" else None
+        draw_evaluations(ax_eval, evaluations, at)
+        ax_eval.set_xlabel(X_AXES[x])
     else:
-        ax.set_xlabel("episode")
+        ax.set_xlabel("episode" if x == "episodes" else X_AXES[x])
     fig.tight_layout()
     return fig
 
 
 def plot_run(
-    directory: str | Path, flights: int = 8, seed: int = 1, best: bool = False, env: str | None = None
+    directory: str | Path,
+    flights: int = 8,
+    seed: int = 1,
+    best: bool = False,
+    env: str | None = None,
+    x: str = "episodes",
 ) -> list[Path]:
     """Write ``reward.{png,svg}`` and ``flights.{png,svg}`` into the run folder; return their paths.
+
+    The reward curve is drawn against training episodes, or with ``x="steps"`` environment steps.
 
     The flights are the last policy's, or with ``best`` the best-evaluated one's, on the run's
     task or on ``env`` (``uavland.envs.tasks``; relative to the platform, so a moving one stays put)."""
@@ -89,9 +132,11 @@ def plot_run(
         raise FileNotFoundError(f"no {EPISODES} in {str(directory)!r}: train first")
     if flights < 1:
         raise ValueError(f"--flights must be >= 1, got {flights}")
+    if x not in X_AXES:
+        raise ValueError(f"--x must be one of {list(X_AXES)}, got {x!r}")
     written = []
     evaluations = read_jsonl(directory / EVALUATIONS) if (directory / EVALUATIONS).is_file() else []
-    fig = reward_figure(episodes, config.algo, evaluations)
+    fig = reward_figure(episodes, config.algo, evaluations, x)
     for ext in ("png", "svg"):
         fig.savefig(directory / f"reward.{ext}", dpi=150)
         written.append(directory / f"reward.{ext}")

@@ -128,6 +128,9 @@ def add_parser(sub) -> None:
     p.add_argument("--best", action="store_true", help="fly the best-evaluated policy, not the last")
     p.add_argument("--env", choices=ENV_IDS, default=None,
                    help="fly the flights on this task (default: the one the run was trained on)")  # fmt: skip
+    p.add_argument("--x", choices=("episodes", "steps"), default="episodes",
+                   help="x axis of the reward curve: training episodes (default) or environment steps "
+                   "(transitions flown; episodes differ in length)")  # fmt: skip
     p.set_defaults(func=run_plot)
 
     p = sub.add_parser("export", help="write a trained actor as ONNX")
@@ -316,7 +319,9 @@ def _trained_env(directory: Path) -> str:
 def run_plot(args) -> int:
     from uavland.agents import plots
 
-    for path in plots.plot_run(args.dir, flights=args.flights, seed=args.seed, best=args.best, env=args.env):
+    for path in plots.plot_run(
+        args.dir, flights=args.flights, seed=args.seed, best=args.best, env=args.env, x=args.x
+    ):
         print(path)
     return 0
 
