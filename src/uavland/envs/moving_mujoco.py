@@ -1,9 +1,11 @@
 """``uavland/MovingPlatform-v0`` on MuJoCo: the task flown on ``MovingPlatformFleet``.
 
-``evaluate_moving`` flies the moving task on a fleet with the functions of ``uavland.envs.moving``
-(the relative observation, the deck's contact and fall rules, ``landing.transition``), the
-platform's path drawn from each start as ``moving.reset_to`` draws it without a key: from the
-same starts, the embedded simulator and MuJoCo fly the same platform paths.
+``evaluate_moving`` flies the moving task on a fleet, each step the task's one host-side step on a
+backend (``uavland.task.moving_stepping.MovingStepper``, batched; as the Gymnasium env flies one
+vehicle, with ``uavland.envs.moving``'s rules: the relative observation, the deck's contact and
+fall rules, ``landing.transition``), the platform's path drawn from each start as
+``moving.reset_to`` draws it without a key: from the same starts, the embedded simulator and MuJoCo
+fly the same platform paths.
 ``MovingPlatformBackend`` is one vehicle over its platform behind the ``Backend`` interface, plus
 ``read_platform``: ``gymnasium.make("uavland/MovingPlatform-v0", backend="mujoco")``.
 Needs the ``mujoco`` extra.
@@ -26,14 +28,15 @@ from uavland.envs import moving
 from uavland.evaluation import Episodes
 from uavland.task import landing
 from uavland.task import moving_platform as mp
+from uavland.task.moving_stepping import MovingStepper
 from uavland.vehicle.iris import IrisParams
 
 #: Seconds filmed after a touchdown by ``film`` (the deck moves on, carrying a landed vehicle).
 CARRY_SECONDS = 1.5
 
 
-class _Functions(NamedTuple):
-    """The moving task's functions over a batch of vehicles, compiled (``_functions``)."""
+class _Decks(NamedTuple):
+    """The decks' functions over a batch of vehicles, compiled (``_decks``)."""
 
     #: (starts) -> each deck's ``PlatformState`` at the start of an episode from there.
     start: Callable
@@ -41,46 +44,55 @@ class _Functions(NamedTuple):
     advance: Callable
     #: (positions, velocities, deck positions, deck velocities) -> the observations (eq. 1).
     observe: Callable
-    #: (obs) -> the task's state at an episode's start.
-    task_start: Callable
-    #: (obs, actions) -> the velocity setpoints, m/s (beside the deck and below it: sinking).
-    setpoint: Callable
-    #: (state, actions, obs, heights) -> ``landing.transition`` with the deck's contact rules.
-    transition: Callable
-    #: (obs, contacts) -> obs with a foot's contact with the deck made a touchdown.
-    at_touchdown: Callable
 
 
 @functools.lru_cache(maxsize=8)
-def _functions(
-    task: landing.LandingParams, motion: mp.PlatformMotion, control_dt: float, sink: float
-) -> _Functions:
-    """The moving task's functions (``uavland.envs.moving``'s) over a batch of vehicles."""
+def _decks(task: landing.LandingParams, motion: mp.PlatformMotion, control_dt: float) -> _Decks:
+    """The decks' paths (``uavland.envs.moving``'s) and the observation relative to them."""
 
     def start(start_position):  # moving.reset_to without a key: the path from the start's bits
         return mp.start(motion, task, jax.random.fold_in(moving.start_key(start_position), 0))
 
-    def setpoint(obs, action):  # moving.step: beside the deck, below its height, down to the ground
-        sp = landing.velocity_setpoint(task, obs, action)
-        return sp.at[2].set(jnp.where(mp.falling(task, obs), -sink, sp[2]))
-
-    def transition(state, action, obs, height):
-        down, on_deck = mp.contact(task, state.obs, obs, height)
-        return landing.transition(task, state, action, obs, down=down, on_deck=on_deck)
-
-    return _Functions(
+    return _Decks(
         start=jax.jit(jax.vmap(start)),
         advance=jax.jit(jax.vmap(lambda d: mp.advance(motion, task, d, control_dt))),
         observe=jax.jit(jax.vmap(lambda p, v, dp, dv: landing.observe(task, p, v, dp, dv))),
-        task_start=jax.jit(jax.vmap(lambda o: landing.start(task, o))),
-        setpoint=jax.jit(jax.vmap(setpoint)),
-        transition=jax.jit(jax.vmap(transition)),
-        at_touchdown=jax.jit(
-            lambda o, contact: o.at[:, 2].set(
-                jnp.where(contact, jnp.minimum(o[:, 2], task.gear_height), o[:, 2])
-            )
-        ),
     )
+
+
+class _DrivenFleet:
+    """``fleet`` with its decks driven along their paths (``_decks``), each drawn from its
+    vehicle's start at ``reset``: the batched ``Backend`` interface ((n, ...) arrays) plus
+    ``read_platform`` (the decks as the task has them: their ``PlatformState``, float32), what
+    ``MovingStepper(batched=True)`` flies."""
+
+    def __init__(self, fleet: MovingPlatformFleet, decks: _Decks):
+        self.fleet, self._f, self.control_dt = fleet, decks, fleet.control_dt
+        #: The decks' ``PlatformState`` (batched); None before the first reset.
+        self.deck = None
+
+    def reset(self, starts, **options) -> None:
+        self.deck = self._f.start(jnp.asarray(starts, jnp.float32))
+        self.fleet.reset(starts, platforms=self._platforms(), **options)
+
+    def step(self, setpoints, **options) -> None:
+        if self.deck is None:
+            raise RuntimeError("call reset() before step()")
+        self.deck = self._f.advance(self.deck)
+        self.fleet.step(setpoints, platforms=self._platforms(), **options)
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.fleet.read()
+
+    def read_platform(self):
+        return self.deck.position, self.deck.velocity
+
+    @property
+    def platform_contact(self) -> np.ndarray:
+        return self.fleet.platform_contact
+
+    def _platforms(self):
+        return np.asarray(self.deck.position, np.float64), np.asarray(self.deck.velocity, np.float64)
 
 
 def evaluate_moving(
@@ -135,59 +147,54 @@ def evaluate_moving(
 
 
 def _fly(policy, fleet: MovingPlatformFleet, starts, task, motion, on_substep, carry_steps: int):
+    """One chunk of at most ``fleet.n`` episodes side by side, each step ``MovingStepper``'s (as
+    the Gymnasium env flies one); finished episodes keep flying but their measures are frozen at
+    the step they ended (as ``transfer.evaluate_on_backend``'s)."""
     n, k = fleet.n, len(starts)
     if k < n:  # pad the last chunk with copies of its first start; dropped afterwards
         starts = np.concatenate([starts, np.repeat(starts[:1], n - k, axis=0)])
-    f = _functions(task, motion, fleet.control_dt, float(fleet.sim.px4.z_vel_max_down))
+    f = _decks(task, motion, fleet.control_dt)
+    driven = _DrivenFleet(fleet, f)
+    # With the deck colliding, a foot on it is a touchdown (as transfer.evaluate_on_backend).
+    stepper = MovingStepper(task, driven, sink_rate=fleet.sim.px4.z_vel_max_down, batched=True,
+                            contact_touchdown=fleet.platform_collision)  # fmt: skip
     fleet.set_vehicles([fleet.sim.iris] * n)
-    deck = f.start(jnp.asarray(starts, jnp.float32))
-    fleet.reset(starts, platforms=(np.asarray(deck.position), np.asarray(deck.velocity)))
+    state, obs = stepper.reset(starts)
     feed_forward = getattr(policy, "uses_platform_velocity", False)
-
-    def observe():
-        position, velocity = fleet.read()
-        return f.observe(jnp.asarray(position), jnp.asarray(velocity), deck.position, deck.velocity)
-
-    obs = observe()
-    state = f.task_start(obs)
     done = np.zeros(n, bool)
     touched = np.zeros(n, bool)
     total = np.zeros(n)
     end: dict[str, np.ndarray] = {}
-    trajectory, decks = [np.asarray(obs)], [np.asarray(deck.position)]
+    trajectory, decks = [obs], [np.asarray(driven.deck.position)]
     step_kw = {} if on_substep is None else {"on_substep": on_substep}
     for _ in range(task.max_steps):
         if feed_forward:
-            raw = policy(np.asarray(obs), np.asarray(deck.velocity))
+            raw = policy(obs, np.asarray(driven.deck.velocity))
         else:
-            raw = policy(np.asarray(obs))
+            raw = policy(obs)
         action = jnp.clip(jnp.asarray(raw, jnp.float32).reshape(n, 2), -1.0, 1.0)
-        setpoints = np.asarray(f.setpoint(obs, action))
-        deck = f.advance(deck)
-        fleet.step(setpoints, platforms=(np.asarray(deck.position), np.asarray(deck.velocity)), **step_kw)
-        obs = observe()
-        task_obs = obs
-        if fleet.platform_collision:  # a foot on the deck is a touchdown (transfer.evaluate_on_backend)
-            task_obs = f.at_touchdown(obs, jnp.asarray(fleet.platform_contact))
-        height = jnp.asarray(fleet.read()[0][:, 2])
-        state, reward, terminated, truncated, info = f.transition(state, action, task_obs, height)
-        info = {**jax.tree.map(np.asarray, info), "length": np.asarray(state.step)}
+        # The setpoint at the true observation (a contact's touchdown is the task's, not the agent's).
+        state, obs, reward, terminated, truncated, info = stepper.advance(
+            state, action, stepper.setpoint(obs, action), **step_kw
+        )
+        info = {**info, "length": np.asarray(state.step)}
         for name, value in info.items():
             end[name] = np.where(done, end.get(name, value), value)
-        total += np.where(done, 0.0, np.asarray(reward))
-        done = done | np.asarray(terminated) | np.asarray(truncated)
-        touched = touched | np.asarray(info["touchdown"])
-        trajectory.append(np.asarray(obs))
-        decks.append(np.asarray(deck.position))
+        total += np.where(done, 0.0, reward)
+        done = done | terminated | truncated
+        touched = touched | info["touchdown"]
+        trajectory.append(obs)
+        decks.append(np.asarray(driven.deck.position))
         if done.all():
             break
     armed = not touched.all()
     for _ in range(carry_steps):  # the decks move on; landed vehicles ride them
-        deck = f.advance(deck)
-        fleet.step(np.zeros((n, 3)), armed=armed,
-                   platforms=(np.asarray(deck.position), np.asarray(deck.velocity)), **step_kw)  # fmt: skip
-        trajectory.append(np.asarray(observe()))
-        decks.append(np.asarray(deck.position))
+        driven.step(np.zeros((n, 3)), armed=armed, **step_kw)
+        position, velocity = driven.read()
+        trajectory.append(
+            np.asarray(f.observe(jnp.asarray(position), jnp.asarray(velocity), *driven.read_platform()))
+        )
+        decks.append(np.asarray(driven.deck.position))
     episodes = Episodes(
         total.astype(np.float32), end["length"], end["touchdown"], end["landed"], end["red_zone"],
         end["touchdown_speed"], end["distance_to_center"],
@@ -233,23 +240,14 @@ class MovingPlatformBackend:
         )  # fmt: skip
         self.motion = mp.check_motion(motion or mp.PlatformMotion(), self.task)
         self.control_dt = self.fleet.control_dt
-        self._f = _functions(
-            self.task, self.motion, self.control_dt, float(self.fleet.sim.px4.z_vel_max_down)
-        )
-        self._deck = None
+        self._driven = _DrivenFleet(self.fleet, _decks(self.task, self.motion, self.control_dt))
 
     def reset(self, position, motors_running: bool = True) -> None:
-        start = np.asarray(position, np.float64)[None]
-        self._deck = self._f.start(jnp.asarray(start, jnp.float32))
-        self.fleet.reset(start, motors_running=motors_running, platforms=self._platforms())
+        self._driven.reset(np.asarray(position, np.float64)[None], motors_running=motors_running)
 
     def step(self, velocity_setpoint, armed: bool = True, external_force=None) -> None:
-        if self._deck is None:
-            raise RuntimeError("call reset() before step()")
-        self._deck = self._f.advance(self._deck)
         force = None if external_force is None else np.asarray(external_force)[None]
-        self.fleet.step(np.asarray(velocity_setpoint)[None], armed=armed, external_force=force,
-                        platforms=self._platforms())  # fmt: skip
+        self._driven.step(np.asarray(velocity_setpoint)[None], armed=armed, external_force=force)
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         position, velocity = self.fleet.read()
@@ -265,9 +263,6 @@ class MovingPlatformBackend:
 
     def close(self) -> None:
         self.fleet.close()
-
-    def _platforms(self):
-        return np.asarray(self._deck.position, np.float64), np.asarray(self._deck.velocity, np.float64)
 
 
 def film(

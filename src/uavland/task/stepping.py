@@ -42,16 +42,22 @@ class Transition(NamedTuple):
     info: dict  # the task's measures: Python bool / float (a fleet's: arrays)
 
 
+def scored(task: landing.LandingParams, obs, contact):
+    """The observation the task scores: ``obs``, or with ``contact`` (a gear contact the backend
+    saw during the step) a touchdown even while the body origin is still above the touchdown
+    height (a tilted vehicle striking the platform with one foot). ``contact`` None: ``obs``."""
+    if contact is None:
+        return obs
+    return obs.at[2].set(jnp.where(contact, jnp.minimum(obs[2], task.gear_height), obs[2]))
+
+
 def _observe_and_transition(task: landing.LandingParams, state, action, position, velocity, contact):
-    """``landing.observe`` then ``landing.transition``. ``contact`` (None, or a gear contact the
-    backend saw during the step) makes the step a touchdown even while the body origin is still
-    above the touchdown height (a tilted vehicle striking the platform with one foot); the
+    """``landing.observe`` then ``landing.transition`` of the ``scored`` observation; the
     observation returned is the vehicle's own either way."""
     obs = landing.observe(task, position, velocity)
-    scored = obs
-    if contact is not None:
-        scored = obs.at[2].set(jnp.where(contact, jnp.minimum(obs[2], task.gear_height), obs[2]))
-    state, reward, terminated, truncated, info = landing.transition(task, state, action, scored)
+    state, reward, terminated, truncated, info = landing.transition(
+        task, state, action, scored(task, obs, contact)
+    )
     return state, obs, reward, terminated, truncated, info
 
 
