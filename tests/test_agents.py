@@ -336,12 +336,14 @@ def test_paper_preset_restores_the_paper_comparison_configuration():
     paper = build_config(args)
     assert paper.agent.hidden_sizes == (64, 64) and paper.agent.n_steps == 1 and paper.agent.batch_size == 256
     assert paper.agent.tau == 0.01  # --set applies on top of the preset
+    assert paper.agent.exploration_noise == 0.1 and not paper.agent.critic_layer_norm
     assert config.default_config("td3").agent.n_steps > 1  # the defaults are not the paper's
     sweep = compare_config(build_parser().parse_args(
         ["compare", "--algos", "sac,pd", "--preset", "paper", "--out", "x"]))  # fmt: skip
     assert sweep.options["sac"]["agent.hidden_sizes"] == [64, 64] and "pd" not in sweep.options
+    assert "agent.exploration_noise" not in sweep.options["sac"]  # a key SAC does not have
     with pytest.raises(ValueError, match="valid presets"):
-        presets.overrides("fast")
+        presets.overrides("fast", "sac")
 
 
 @pytest.mark.parametrize(

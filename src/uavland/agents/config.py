@@ -83,9 +83,9 @@ def check_fields(config, section: str) -> None:
 class AgentConfig:
     """What every agent shares."""
 
-    #: Hidden layers of actor and critics (ReLU). SB3 and CleanRL use (256, 256), ~4x slower per
-    #: update here; (64, 64) is the shared default (the preset ``paper``), SAC and TD3 use (128, 128)
-    #: (docs/agents.md, "Sample efficiency").
+    #: Hidden layers of actor and critics (ReLU). SB3 and CleanRL use (256, 256); with n-step
+    #: returns and LayerNorm critics 64 units learned as fast here as 128 at a quarter of the cost
+    #: per update (docs/agents.md, "Sample efficiency").
     hidden_sizes: tuple[int, ...] = (64, 64)
     gamma: float = 0.99  #: discount (SB3, CleanRL)
     tau: float = 0.005  #: soft-update rate of target networks, eqs. 8-9 (SB3, CleanRL)
@@ -115,11 +115,13 @@ class DDPGConfig(AgentConfig):
 
 @dataclass(frozen=True)
 class TD3Config(DDPGConfig):
-    # Measured on the landing task (docs/agents.md, "Sample efficiency"; 5 seeds x 152 episodes):
-    # 3-step returns, 128-unit layers and batch 512 solve in a median of 64 episodes.
-    hidden_sizes: tuple[int, ...] = (128, 128)
+    # Measured on the landing task (docs/agents.md, "Sample efficiency"; two sets of 5 seeds x 152
+    # episodes): 3-step returns, LayerNorm critics and exploration noise 0.2 on 64-unit layers solve
+    # in a median of 56-64 episodes and end on red from 94-100 % of starts (without LayerNorm
+    # and with noise 0.1: 52-100 %).
     n_steps: int = 3
-    batch_size: int = 512
+    critic_layer_norm: bool = True
+    exploration_noise: float = 0.2
     policy_delay: int = 2  #: critic updates per actor and target update (SB3, CleanRL, Fujimoto 2018)
     target_noise: float = 0.2  #: std of target policy smoothing noise (SB3 target_policy_noise)
     target_noise_clip: float = 0.5  #: clip of that noise (SB3 target_noise_clip)
@@ -127,16 +129,13 @@ class TD3Config(DDPGConfig):
 
 @dataclass(frozen=True)
 class SACConfig(AgentConfig):
-    # Measured on the landing task (docs/agents.md, "Sample efficiency"; 5 seeds x 152 episodes):
-    # with 5-step returns, 128-unit layers, batch 512, a slower actor and LayerNorm critics every
-    # seed solves (median 80 episodes; the shared defaults: none) and the last policy lands on red
-    # from 93-100 % of starts.
-    hidden_sizes: tuple[int, ...] = (128, 128)
+    # Measured on the landing task (docs/agents.md, "Sample efficiency"; two sets of 5 seeds x 152
+    # episodes): with 5-step returns, a slower actor and LayerNorm critics on 64-unit layers every
+    # seed solves (median 32 episodes on both sets; the shared defaults: none) and the last policy
+    # lands on red from 97-100 % of starts.
     n_steps: int = 5
-    batch_size: int = 512
     actor_lr: float = 1e-4
-    #: LayerNorm critics: the last policy on red from >= 93 % of starts on all five seeds at 152
-    #: episodes (without: 77-100 %), solving later (median 80 episodes against 32).
+    #: LayerNorm critics: the last policy steady on red (with 128 units and without them: 77-100 %).
     critic_layer_norm: bool = True
     #: Learn the temperature to hold the policy's entropy at ``target_entropy`` (SB3 ent_coef="auto").
     #: With ``learn_alpha=False`` alpha follows the schedule below instead.

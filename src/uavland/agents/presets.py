@@ -18,6 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 #: preset name -> overrides, as ``uavland train --set`` takes them (keys every algorithm has).
+#: ``PER_ALGORITHM`` adds the keys only some algorithms have.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
         "agent.hidden_sizes": [64, 64],
@@ -27,6 +28,15 @@ PRESETS: dict[str, dict[str, Any]] = {
         "agent.critic_lr": 1e-3,
         "agent.critic_layer_norm": False,
         "updates_per_transition": 1.0,
+    },
+}
+#: preset name -> algorithm -> overrides of keys only that algorithm has. ``paper``: DDPG's and
+#: TD3's exploration noise as SB3's examples and CleanRL set it (TD3's default is 0.2 since
+#: docs/agents.md, "Sample efficiency").
+PER_ALGORITHM: dict[str, dict[str, dict[str, Any]]] = {
+    "paper": {
+        "ddpg": {"agent.exploration_noise": 0.1},
+        "td3": {"agent.exploration_noise": 0.1},
     },
 }
 
@@ -52,8 +62,9 @@ def anneal(config) -> dict[str, Any]:
 SCHEDULED: dict[str, Callable[[Any], dict[str, Any]]] = {"anneal": anneal}
 
 
-def overrides(name: str) -> dict[str, Any]:
-    """The overrides of preset ``name``; a ValueError names the valid presets."""
+def overrides(name: str, algo: str) -> dict[str, Any]:
+    """The overrides of preset ``name`` for the algorithm ``algo``; a ValueError names the valid
+    presets."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; valid presets: {sorted(PRESETS)}")
-    return dict(PRESETS[name])
+    return {**PRESETS[name], **PER_ALGORITHM.get(name, {}).get(algo, {})}

@@ -106,10 +106,14 @@ def build_config(args):
     options: dict[str, dict] = {}
     if getattr(args, "preset", None) is not None:
         from uavland.agents import presets
+        from uavland.agents.names import VARIANTS
         from uavland.experiments.runs import is_learner
 
-        named = presets.overrides(args.preset)
-        options = {algo: dict(named) for algo in algos if is_learner(algo)}
+        options = {
+            algo: presets.overrides(args.preset, VARIANTS.get(algo, (algo, None))[0])
+            for algo in algos
+            if is_learner(algo)
+        }
     if getattr(args, "env", ENV_IDS[0]) != ENV_IDS[0]:  # a TrainConfig key of every learner
         from uavland.experiments.runs import is_learner
 

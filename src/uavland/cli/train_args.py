@@ -16,7 +16,8 @@ def build_config(args):
     if preset is not None:
         from uavland.agents import presets
 
-        named = [f"{k}={json.dumps(v)}" for k, v in presets.overrides(preset).items()]
+        algo = getattr(args, "algo", None) or values.get("algo", cfg.TrainConfig.algo)
+        named = [f"{k}={json.dumps(v)}" for k, v in presets.overrides(preset, algo).items()]
         values = cfg.apply_overrides(values, named)
     values = cfg.apply_overrides(values, args.overrides)
     for key in ("algo", "episodes", "seed", "env"):
