@@ -4,6 +4,9 @@ Reports, per algorithm, implementation and seed: episodes to solve (docs/spec.md
 episodes before the first periodic evaluation, every ``--eval-every`` episodes over 100 default
 starts, with >= 95 % success and >= 80 % red zone), wall-clock to solve (from the start of the
 run, compilation included, periodic evaluations excluded for SB3), and update steps per second.
+Ours compiles through the persistent compilation cache that ``uavland train`` uses
+(``uavland.cli.main.compilation_cache_dir``: a second run of the same config loads it instead of
+compiling; ``UAVLAND_JAX_CACHE=off`` measures a cold start).
 Medians per algorithm and implementation, and the ratio SB3 / ours, close the table.
 
 Every evaluation, ours and SB3's, is ``uavland.evaluation.rollout`` + ``summarize`` from the
@@ -137,6 +140,9 @@ def fmt(x, spec: str) -> str:
 
 
 def main() -> None:
+    from uavland.cli.main import enable_compilation_cache
+
+    enable_compilation_cache()
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )

@@ -52,7 +52,8 @@ def compilation_cache_dir() -> str | None:
     return None if where == "off" else where
 
 
-def _enable_compilation_cache() -> None:
+def enable_compilation_cache() -> None:
+    """Point JAX at ``compilation_cache_dir()`` (nothing if it is "off")."""
     where = compilation_cache_dir()
     if where is None:
         return
@@ -65,7 +66,7 @@ def _enable_compilation_cache() -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _enable_compilation_cache()
+    enable_compilation_cache()
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
