@@ -6,7 +6,7 @@ randomisation, each flown under every realism preset, over several seeds, with W
         [--presets off,sitl,field] [--out FILE.json]
 
 Every cell is what ``uavland eval DIR --episodes N --seed S --realism PRESET`` measures
-(``cli.agent_commands.evaluate_run``): the same fresh starts (seed 1; training evaluated on
+(``agents.evaluate.evaluate_run``): the same fresh starts (seed 1; training evaluated on
 seed 0) and, per preset, the same draws of estimate errors, wind and vehicles for every policy.
 Per group and preset: each seed's last policy (``policy.npz``) and best-evaluated one, and the
 pooled rates over seeds x starts with their 95 % Wilson interval (the interval of the pooled
@@ -21,7 +21,7 @@ import json
 import time
 from pathlib import Path
 
-from uavland.cli.agent_commands import evaluate_run
+from uavland.agents.evaluate import evaluate_run
 from uavland.evaluation import wilson_interval
 
 

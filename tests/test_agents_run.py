@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from uavland.agents import checkpoint, config, fast, run
-from uavland.cli.agent_commands import evaluate_run
+from uavland.agents.evaluate import evaluate_run
 from uavland.cli.main import main
 
 #: The CI run: SAC with the default hyperparameters, on the default task, for 112 episodes (seed 0

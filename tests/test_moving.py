@@ -282,7 +282,7 @@ def test_td3_learns_to_land_on_the_moving_deck(tmp_path):
     # the training evaluation's starts from episode 16 on; the zero action from 14 % of them.
     from uavland.agents import config as cfg
     from uavland.agents import run
-    from uavland.cli.agent_commands import evaluate_run
+    from uavland.agents.evaluate import evaluate_run
 
     config = cfg.from_dict({"algo": "td3", "episodes": 48, "seed": 0, "env": uavland.MOVING_ENV_ID,
                             "agent": {"n_steps": 3, "hidden_sizes": [128, 128]}})  # fmt: skip

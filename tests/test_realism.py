@@ -235,6 +235,7 @@ def test_eval_command_flies_a_run_under_each_preset(tmp_path, capsys):
     for all (the second preset reuses it)."""
     import json
 
+    from uavland.agents import evaluate
     from uavland.cli import agent_commands
     from uavland.cli.main import main
 
@@ -249,7 +250,7 @@ def test_eval_command_flies_a_run_under_each_preset(tmp_path, capsys):
         assert set(seen[preset]) == {"sac", "zero-action", "pd"}
     assert not (directory / "eval.json").exists()
     # the same draws again give the same numbers
-    assert agent_commands.evaluate_run(directory, 6, 1, realism="sitl") == seen["sitl"]
+    assert evaluate.evaluate_run(directory, 6, 1, realism="sitl") == seen["sitl"]
     # and the presets change the flights: field's wind, ground effect and vehicles against sitl
     assert abs(seen["field"]["pd"]["mean_return"] - seen["sitl"]["pd"]["mean_return"]) > 1e-2
     moving = ["eval", str(directory), "--realism", "sitl", "--env", "uavland/MovingPlatform-v0"]
@@ -293,8 +294,7 @@ def test_compare_tests_a_learners_final_policy_as_eval_would():
     """A learner's realism test is its final policy as ``uavland eval --realism`` flies the
     deployed ``policy.npz`` (the numpy actor of the same weights)."""
     from uavland import evaluation
-    from uavland.agents import run
-    from uavland.cli import agent_commands
+    from uavland.agents import evaluate, run
     from uavland.experiments import runs
 
     schedule = runs.Schedule(episodes=8, eval_every=8, eval_episodes=100)
@@ -306,6 +306,6 @@ def test_compare_tests_a_learners_final_policy_as_eval_would():
     params = replace(functional.EnvParams(), realism=rl.SITL)
     key = jax.random.PRNGKey(1)
     starts = evaluation.default_starts(params, key, 100)
-    expected = agent_commands._fly_keyed(deployed, params, starts, evaluation.condition_keys(key, 100))
+    expected = evaluate._fly_keyed(deployed, params, starts, evaluation.condition_keys(key, 100))
     assert result.realism_tests["sitl"] == pytest.approx(evaluation.summarize(expected), abs=1e-5)
     assert set(result.realism_tests) == {"sitl"} and result.config["realism"] == "off"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import json
 from pathlib import Path
 
@@ -191,102 +190,9 @@ def _summary_line(summary: dict) -> str:
     )
 
 
-def evaluate_run(
-    directory: Path,
-    episodes: int,
-    seed: int,
-    backend: str = "embedded",
-    platform_collision: bool = False,
-    randomization: str | None = None,
-    env: str | None = None,
-    realism: str = "off",
-) -> dict[str, dict[str, float]]:
-    """Every policy of the run and the baselines on ``episodes`` default starts of the run's task,
-    or of ``env`` (another task: e.g. a static policy on the moving platform), under the
-    ``realism`` preset (docs/realism.md; each episode's draws from ``seed``, the same for every
-    policy)."""
-    import dataclasses
-
-    import jax
-
-    from uavland import baselines, evaluation, policy
-    from uavland.agents import fast, run
-    from uavland.struct import replace
-    from uavland.task import realism as rl
-
-    if episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    config = run.read_config(directory)
-    trained = policy.load_policy(directory)
-    run.check_config_digest(directory, config, trained.meta, policy.FILENAME)
-    flown = config if env is None else dataclasses.replace(config, env=env)
-    params = fast.env_params(flown)
-    starts = evaluation.default_starts(params, jax.random.PRNGKey(seed), episodes)
-    policies = {config.algo: trained}
-    if (directory / policy.BEST_FILENAME).is_file():
-        # Chosen on the training evaluations' starts (seed 0); measured here on others: unbiased.
-        best = policy.load_policy(directory, best=True)
-        run.check_config_digest(directory, config, best.meta, policy.BEST_FILENAME)
-        policies[f"{config.algo} (best)"] = best
-    policies |= baselines.for_task(flown.env != ENV_IDS[0], config.task.max_horizontal_speed)
-    if backend == "mujoco" and flown.env != ENV_IDS[0]:
-        raise ValueError(f"--backend mujoco flies {ENV_IDS[0]} only, not {flown.env}")
-    if realism != "off" and flown.env != ENV_IDS[0]:
-        raise ValueError(f"--realism {realism} is for {ENV_IDS[0]} only, not {flown.env}")
-    preset = rl.from_options(realism)  # None for "off"
-    if backend == "mujoco":  # transfer: the same policies and starts on MuJoCo (docs/mujoco.md)
-        from uavland.task.randomization import from_options
-        from uavland.transfer import evaluate_on_mujoco
-
-        conditions = from_options(randomization)
-        return evaluate_on_mujoco(
-            policies, starts, config.task, platform_collision, conditions, seed, realism=preset
-        )
-    if platform_collision or randomization is not None:
-        raise ValueError("--platform-collision and --randomization need --backend mujoco")
-    if preset is None:
-        return {name: evaluation.summarize(run.fly(pol, params, starts)) for name, pol in policies.items()}
-    params = replace(params, realism=preset)
-    keys = evaluation.condition_keys(jax.random.PRNGKey(seed), episodes)
-    return {
-        name: evaluation.summarize(_fly_keyed(pol, params, starts, keys)) for name, pol in policies.items()
-    }
-
-
-@functools.cache
-def _keyed_rollouts():
-    """``evaluation.rollout`` with per-episode condition keys, compiled once per policy kind (the
-    trained actor's weights are arguments; a baseline is hashable)."""
-    import jax
-    import jax.numpy as jnp
-
-    from uavland import evaluation
-    from uavland.agents import networks
-
-    def actor(layers, params, starts, keys):
-        policy = lambda obs: jnp.tanh(networks.mlp_apply(layers, obs))  # noqa: E731 - as run.fly's
-        return evaluation.rollout(policy, params, starts, keys=keys)
-
-    def fixed(policy, params, starts, keys):
-        return evaluation.rollout(policy, params, starts, keys=keys)
-
-    return jax.jit(actor), jax.jit(fixed, static_argnums=0)
-
-
-def _fly_keyed(policy, params, starts, keys):
-    import jax.numpy as jnp
-
-    from uavland import policy as deploy
-
-    actor, fixed = _keyed_rollouts()
-    if isinstance(policy, deploy.Policy):
-        layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in policy.layers]
-        return actor(layers, params, starts, keys)
-    return fixed(policy, params, starts, keys)
-
-
 def run_eval(args) -> int:
     from uavland import evaluation
+    from uavland.agents.evaluate import evaluate_run
 
     results = evaluate_run(
         args.dir,
@@ -338,6 +244,7 @@ def run_demo(args) -> int:
     from uavland import evaluation
     from uavland.agents import config as cfg
     from uavland.agents import plots, run
+    from uavland.agents.evaluate import evaluate_run
 
     config = cfg.default_config("sac", episodes=args.episodes, seed=args.seed, env=args.env)  # SAC's defaults
     summary = run.train(config, args.out)
