@@ -35,7 +35,7 @@ import numpy as np
 import uavland
 from uavland import evaluation
 from uavland.agents import config as agent_config
-from uavland.agents import fast, networks, results
+from uavland.agents import fast, networks, records
 
 EVAL_EPISODES = 100
 
@@ -49,13 +49,13 @@ def train_ours(algo: str, seed: int, max_episodes: int, eval_every: int) -> dict
     for block in range(cfg.blocks):
         t0, before = time.perf_counter(), int(carry.agent.updates)
         carry, log = fast.block_compiled(cfg, carry)
-        row = results.evaluation_records([log], cfg.eval_every, first_block=block)[0]  # waits for the block
+        row = records.evaluation_records([log], cfg.eval_every, first_block=block)[0]  # waits for the block
         done = int(carry.agent.updates) - before  # updates are earned per transition: count them
         if block > 0 and done:
             steady.append(done / (time.perf_counter() - t0))
-        if landed_at is None and row["success_rate"] >= results.SOLVE_SUCCESS:
+        if landed_at is None and row["success_rate"] >= records.SOLVE_SUCCESS:
             landed_at = row["episode"]
-        if results.solved(row):
+        if records.solved(row):
             solved_at, solve_wall = row["episode"], time.perf_counter() - start
             break
     total = time.perf_counter() - start
@@ -105,9 +105,9 @@ def train_sb3(algo: str, seed: int, max_episodes: int, eval_every: int, n_steps:
                 t0 = time.perf_counter()
                 row = evaluation.summarize(fly(_sb3_actor_layers(self.model, algo)))
                 self.eval_time += time.perf_counter() - t0
-                if self.landed_at is None and row["success_rate"] >= results.SOLVE_SUCCESS:
+                if self.landed_at is None and row["success_rate"] >= records.SOLVE_SUCCESS:
                     self.landed_at = self.episodes
-                if results.solved(row):
+                if records.solved(row):
                     self.solved_at = self.episodes
                     self.solve_wall = time.perf_counter() - start - self.eval_time
                     return False

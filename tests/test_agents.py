@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from agent_envs import ConstantReward, ReachOrigin, mean_return, time_limited
 
-from uavland.agents import algorithm, common, config, fast, general, networks, replay, results
+from uavland.agents import algorithm, common, config, fast, general, networks, records, replay
 
 
 def small(algo: str, **train) -> config.TrainConfig:
@@ -261,14 +261,14 @@ def test_fast_path_trains_several_seeds_in_one_vmapped_call():
     cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, hidden_sizes=(16,), batch_size=32))
     out = jax.jit(jax.vmap(fast.make_train(cfg)))(jax.random.split(jax.random.PRNGKey(0), 2))
     a, b = (jax.tree.map(lambda x, i=i: np.asarray(x[i]), out.logs) for i in range(2))
-    episodes_a = results.episode_records(a)
+    episodes_a = records.episode_records(a)
     assert [e["episode"] for e in episodes_a] == list(range(1, 9))
     assert all(1 <= e["length"] <= 40 for e in episodes_a)
-    assert episodes_a != results.episode_records(b)  # different seeds, different runs
-    evals = results.evaluation_records(a, cfg.eval_every)
+    assert episodes_a != records.episode_records(b)  # different seeds, different runs
+    evals = records.evaluation_records(a, cfg.eval_every)
     assert [e["episode"] for e in evals] == [8] and evals[0]["episodes"] == 10
     # Learning started after the 4 warm-up episodes: one update per transition of the second round.
-    learned = [sum(e["length"] for e in results.episode_records(x)[4:]) for x in (a, b)]
+    learned = [sum(e["length"] for e in records.episode_records(x)[4:]) for x in (a, b)]
     assert np.asarray(out.carry.agent.updates).tolist() == learned
 
 
@@ -304,8 +304,8 @@ def test_episodes_to_solve_is_the_first_evaluation_meeting_spec_section_5():
         {"episode": 24, "success_rate": 0.95, "red_zone_rate": 0.8},
         {"episode": 32, "success_rate": 1.0, "red_zone_rate": 1.0},
     ]
-    assert results.episodes_to_solve(rows) == 24
-    assert results.episodes_to_solve(rows[:2]) is None
+    assert records.episodes_to_solve(rows) == 24
+    assert records.episodes_to_solve(rows[:2]) is None
 
 
 def test_configs_reject_bad_values_with_the_valid_ones():

@@ -58,7 +58,7 @@ def steps_after(episodes: list[dict], counts) -> np.ndarray:
 def draw_evaluations(ax, evaluations: list[dict], x=None) -> None:
     """Success and red-zone rate of each periodic evaluation, with the solve thresholds dotted;
     at ``x`` (default: the evaluations' episode counts)."""
-    from uavland.agents.results import SOLVE_RED_ZONE, SOLVE_SUCCESS
+    from uavland.agents.records import SOLVE_RED_ZONE, SOLVE_SUCCESS
 
     x = [e["episode"] for e in evaluations] if x is None else x
     panels = (("success_rate", "on the platform", SOLVE_SUCCESS, "tab:green"),

@@ -27,7 +27,7 @@ import numpy as np
 
 from uavland import evaluation
 from uavland import policy as deploy
-from uavland.agents import algorithm, checkpoint, fast, networks, results
+from uavland.agents import algorithm, checkpoint, fast, networks, records
 from uavland.agents.config import ADDED_AGENT_FIELDS, TrainConfig, from_dict, to_dict
 from uavland.agents.run_log import RunLogger
 
@@ -207,9 +207,9 @@ def train(
     try:
         for block in range(blocks_done, config.blocks):
             carry, log = fast.block_compiled(config, carry, config.block_episodes(block))
-            episodes_rows = results.episode_records(log, first_episode=config.episodes_before(block) + 1)
+            episodes_rows = records.episode_records(log, first_episode=config.episodes_before(block) + 1)
             done = config.episodes_before(block + 1)
-            eval_rows = results.evaluation_records([log], config.eval_every, first_block=block, episodes=done)
+            eval_rows = records.evaluation_records([log], config.eval_every, first_block=block, episodes=done)
             metrics = {
                 k: float(np.nanmean(v)) if np.any(np.isfinite(v)) else None for k, v in log.metrics.items()
             }
@@ -247,7 +247,7 @@ def write_summary(directory: Path, config: TrainConfig, wall_clock_s: float) -> 
     summary = {
         "algo": config.algo, "seed": config.seed,
         "episodes": evaluations[-1]["episode"] if evaluations else 0,
-        "episodes_to_solve": results.episodes_to_solve(evaluations),
+        "episodes_to_solve": records.episodes_to_solve(evaluations),
         "last_evaluation": evaluations[-1] if evaluations else None,
         "wall_clock_s": wall_clock_s,
     }  # fmt: skip

@@ -178,7 +178,7 @@ def _compiled_train(config):
 
 def _train_agent(algo: str, seeds, schedule: Schedule, options: dict) -> list[RunResult]:
     from uavland.agents import config as agents_config
-    from uavland.agents import results as agent_logs
+    from uavland.agents import records as agent_records
 
     config = agent_config(algo, schedule, options)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seeds, dtype=jnp.uint32))
@@ -188,8 +188,8 @@ def _train_agent(algo: str, seeds, schedule: Schedule, options: dict) -> list[Ru
     results = []
     for i, seed in enumerate(seeds):
         logs = jax.tree.map(lambda x, i=i: np.asarray(x[i]), out.logs)
-        returns = [r["episode_return"] for r in agent_logs.episode_records(logs)]
-        evals = agent_logs.evaluation_records(logs, config.eval_every)
+        returns = [r["episode_return"] for r in agent_records.episode_records(logs)]
+        evals = agent_records.evaluation_records(logs, config.eval_every)
         run_config = {**agents_config.to_dict(config), "seed": seed}
         results.append(RunResult("", seed, returns, evals, wall, len(seeds), _worker(), run_config, cpu))
     if options.get(REALISM_TESTS):  # the final policies, as policy.npz holds them

@@ -22,12 +22,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from uavland.agents import results as agent_results
+from uavland.agents import records as agent_records
 
 #: docs/spec.md, section 5: "solved" at the first periodic evaluation with >= 95% success AND >= 80% red
 #: zone (the thresholds are the agents' own, defined once there) ...
-SOLVE_SUCCESS_RATE = agent_results.SOLVE_SUCCESS
-SOLVE_RED_ZONE_RATE = agent_results.SOLVE_RED_ZONE
+SOLVE_SUCCESS_RATE = agent_records.SOLVE_SUCCESS
+SOLVE_RED_ZONE_RATE = agent_records.SOLVE_RED_ZONE
 #: ... measured over at least this many evaluation episodes.
 MIN_EVAL_EPISODES = 100
 
