@@ -275,17 +275,19 @@ def test_tasks_table_finds_each_tasks_functions():
 # -- learning (the CLI's train and eval paths) -----------------------------------------------------
 
 
-# 182 s on the shared 2-core machine (load ~8): training, then 3 compiled evaluations per task
+# 90 s on the shared 2-core machine (load ~7.5; 319 s at load ~6-7 with 128-unit layers): training,
+# then 3 compiled evaluations per task
 @pytest.mark.slow
 def test_td3_learns_to_land_on_the_moving_deck(tmp_path):
-    # 48 episodes of the measured configuration (docs/moving.md): seed 0 lands from 99-100 % of
-    # the training evaluation's starts from episode 16 on; the zero action from 14 % of them.
+    # 48 episodes of the measured configuration (docs/moving.md: TD3's defaults), as measured for
+    # seed 0: its training evaluations land from 96-100 % of their starts from episode 40 to 120
+    # (100 % at 24, 12 % at 32); at 48 the policy lands from 98 % of the 100 fresh starts on the
+    # moving deck and 100 % on the static task (at 40: 99 % and 93 %); the zero action from 14 %.
     from uavland.agents import config as cfg
     from uavland.agents import run
     from uavland.agents.evaluate import evaluate_run
 
-    config = cfg.from_dict({"algo": "td3", "episodes": 48, "seed": 0, "env": uavland.MOVING_ENV_ID,
-                            "agent": {"n_steps": 3, "hidden_sizes": [128, 128]}})  # fmt: skip
+    config = cfg.from_dict({"algo": "td3", "episodes": 48, "seed": 0, "env": uavland.MOVING_ENV_ID})
     summary = run.train(config, tmp_path / "run", progress=False)
     assert summary["last_evaluation"]["success_rate"] >= 0.9
     assert cfg.to_dict(run.read_config(tmp_path / "run"))["env"] == uavland.MOVING_ENV_ID

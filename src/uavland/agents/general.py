@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any
 
 import gymnasium as gym
@@ -121,6 +121,18 @@ def _store_episode(config: TrainConfig, buffer, obs, action, reward, next_obs, t
     return replay.add(buffer, episode, valid)
 
 
+@lru_cache(maxsize=8)
+def _compiled(config: TrainConfig):
+    """``train_gym``'s jitted explore, store and learn for ``config`` (hashable), made once per
+    process: a second ``train_gym`` with the same config (a resume after a lost vehicle, a test's
+    second run) neither traces nor compiles them again."""
+    algo = algorithm(config.algo)
+    explore = jax.jit(lambda agent, obs, key: algo.explore(config.agent, agent, obs[None], key)[0])
+    store = jax.jit(partial(_store_episode, config))
+    learn = jax.jit(partial(updates.gradient_updates, config))
+    return explore, store, learn
+
+
 def train_gym(
     env: gym.Env,
     config: TrainConfig,
@@ -138,13 +150,10 @@ def train_gym(
     exception goes on unchanged."""
     if checkpoint_every < 1:
         raise ValueError(f"checkpoint_every must be >= 1 episode, got {checkpoint_every}")
-    algo = algorithm(config.algo)
     obs_size, action_size, low, high = _spaces(env)
     state = init_state(config, obs_size, action_size) if start is None else start
     check_progress(state, config)
-    explore = jax.jit(lambda agent, obs, key: algo.explore(config.agent, agent, obs[None], key)[0])
-    store = jax.jit(partial(_store_episode, config))
-    learn = jax.jit(partial(updates.gradient_updates, config))
+    explore, store, learn = _compiled(config)
     run = GymRun(config, state, action_low=low, action_high=high)
     agent, buffer, key = state.agent, state.buffer, state.key
     learned_from = 0  # transitions flown by the learning policy in this call
