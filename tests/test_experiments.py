@@ -378,7 +378,9 @@ def test_progress_estimates_time_left_from_finished_calls():
     import io
     import time
 
-    progress = sweep.Progress(total=10, done=0, workers=2, stream=io.StringIO())
+    from uavland.experiments.progress import Progress
+
+    progress = Progress(total=10, done=0, workers=2, stream=io.StringIO())
     assert progress.eta() is None and "left ~?" in progress.line()
     progress.durations = [100.0, 90.0, 110.0]  # median 100 s a call
     now = time.perf_counter()

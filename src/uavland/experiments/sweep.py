@@ -1,4 +1,6 @@
-"""Run a sweep (algorithms x seeds) on local processes or on a Ray cluster, resumably.
+"""Run a sweep (algorithms x seeds) on local processes or on a Ray cluster, resumably: the plan of
+calls, their retries and the results file (where they run: ``executors``; the status line:
+``progress``).
 
 The unit of work is a *call*: several seeds of one algorithm trained together by
 ``runs.train_seeds`` (one compiled, vmapped loop on the agents' fast path). Calls go to a pool of
@@ -12,23 +14,20 @@ sweep's ``DIR/sweep.json`` and trains only the runs that have no file yet.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import re
-import sys
 import time
 import traceback
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from uavland.experiments import results
-from uavland.experiments.runs import RunResult, Schedule, is_reference, train_seeds
+from uavland.experiments.executors import InlineExecutor, LocalExecutor, RayExecutor
+from uavland.experiments.progress import Progress, clock
+from uavland.experiments.runs import RunResult, Schedule, is_reference
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,160 +105,6 @@ def plan(config: SweepConfig, done: set[tuple[str, int]], workers: int = 1) -> l
         size = config.seeds_per_call or whole or 1
         calls += [Call(algo, tuple(seeds[i : i + size])) for i in range(0, len(seeds), size)]
     return sorted(calls, key=lambda c: (is_reference(c.algo), -len(c.seeds)))
-
-
-def execute(call: Call, schedule: Schedule, options: dict[str, Any]) -> list[dict[str, Any]]:
-    """What a worker runs (a process of the pool or a Ray task): plain dicts in and out."""
-    return [r.to_dict() for r in train_seeds(call.algo, call.seeds, schedule, options)]
-
-
-#: Seconds between refreshes of the progress line while nothing finishes.
-PROGRESS_EVERY_S = 30.0
-
-
-class Progress:
-    """One status line: runs done of all, what is running, elapsed and an estimate of time left.
-
-    The estimate takes a call to last the median of the calls finished so far: the running ones
-    have that less their age left, the queued ones all of it, shared by the workers."""
-
-    def __init__(self, total: int, done: int, workers: int, stream=None):
-        stream = stream or sys.stderr
-        self.total, self.done, self.workers, self.stream = total, done, workers, stream
-        self.start = time.perf_counter()
-        self.running: set[str] = set()
-        self.started: dict[str, float] = {}  # label -> when its call began
-        self.durations: list[float] = []  # seconds of each call finished here
-        self.queued = 0
-        self.tty = getattr(stream, "isatty", lambda: False)()
-
-    def begin(self, label: str) -> None:
-        self.started[label] = time.perf_counter()
-
-    def finish(self, label: str, runs: int) -> None:
-        self.durations.append(time.perf_counter() - self.started.pop(label))
-        self.done += runs
-
-    def eta(self) -> float | None:
-        if not self.durations:
-            return None
-        call = float(np.median(self.durations))
-        now = time.perf_counter()
-        running = [max(call - (now - self.started.get(label, now)), 0.0) for label in self.running]
-        shared = (sum(running) + call * self.queued) / self.workers
-        return max([shared, *running])
-
-    def line(self) -> str:
-        eta = self.eta()
-        left = "?" if eta is None else _clock(eta)
-        running = ", ".join(sorted(self.running)) or "-"
-        elapsed = _clock(time.perf_counter() - self.start)
-        queued = f"; {self.queued} call(s) queued" if self.queued else ""
-        head = f"[{self.done}/{self.total} runs done] elapsed {elapsed}, left ~{left}"
-        return f"{head}; running: {running}{queued}"
-
-    def show(self, event: str = "") -> None:
-        if event:
-            print(("\r\033[K" if self.tty else "") + event, file=self.stream)
-        print(("\r\033[K" if self.tty else "") + self.line(), end="" if self.tty else "\n", file=self.stream)
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            print(file=self.stream)
-
-
-def _clock(seconds: float) -> str:
-    m, s = divmod(int(round(seconds)), 60)
-    return f"{m}m{s:02d}s"
-
-
-class InlineExecutor:
-    """Runs each call in this process when it is submitted (``workers=1``): no process start-up
-    and compilation cost paid again, and a debugger sees the trainer."""
-
-    workers = 1
-
-    def submit(self, call, schedule, options):
-        future: cf.Future = cf.Future()
-        try:
-            future.set_result(execute(call, schedule, options))
-        except Exception as err:  # noqa: BLE001 - handed to the sweep like a worker's failure
-            future.set_exception(err)
-        return future
-
-    def wait(self, futures):
-        return futures
-
-    @staticmethod
-    def result(future):
-        return future.result()
-
-    def restart_if_broken(self):
-        pass
-
-    def close(self):
-        pass
-
-
-class LocalExecutor:
-    """A pool of spawned worker processes (JAX does not survive fork), one per core by default."""
-
-    def __init__(self, workers: int):
-        self.workers = workers
-        self.pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-
-    def submit(self, call, schedule, options):
-        return self.pool.submit(execute, call, schedule, options)
-
-    def wait(self, futures):
-        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED, timeout=PROGRESS_EVERY_S)
-        return done
-
-    @staticmethod
-    def result(future):
-        return future.result()
-
-    def restart_if_broken(self):
-        if getattr(self.pool, "_broken", False):  # a worker died: the pool takes no more work
-            self.pool.shutdown(cancel_futures=True)
-            self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
-
-    def close(self):
-        self.pool.shutdown(cancel_futures=True)
-
-
-class RayExecutor:
-    """Calls as Ray tasks (one CPU each) on an existing cluster. Ray's own retries are off
-    (``max_retries=0``) so that every failure, crash or exception, comes back here to be reported
-    and resubmitted."""
-
-    def __init__(self, address: str):
-        try:
-            import ray
-        except ImportError as err:
-            raise ImportError("--ray-address needs Ray: pip install 'uavland[ray]'") from err
-        self.ray = ray
-        if not ray.is_initialized():
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
-        self.remote = ray.remote(num_cpus=1, max_retries=0)(execute)
-        self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
-
-    def submit(self, call, schedule, options):
-        return self.remote.remote(call, schedule, options)
-
-    def wait(self, futures):
-        ready, _ = self.ray.wait(list(futures), num_returns=1, timeout=PROGRESS_EVERY_S)
-        return ready
-
-    def result(self, ref):
-        return self.ray.get(ref)
-
-    def restart_if_broken(self):
-        pass
-
-    def close(self):
-        pass  # the cluster is the user's: leave it running; our driver disconnects at exit
 
 
 def sweep(
@@ -345,7 +190,7 @@ def sweep(
                 progress.finish(call.label, len(finished))
                 cpu_s += finished[0].get("cpu_s", 0.0)  # one call's CPU time, shared by its seeds
                 fill()
-                show(f"done {call.label} in {_clock(finished[0]['wall_clock_s'])}")
+                show(f"done {call.label} in {clock(finished[0]['wall_clock_s'])}")
     finally:
         executor.close()
         progress.close()
@@ -380,4 +225,4 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-__all__ = ["SweepConfig", "Call", "sweep", "load_config", "plan", "execute", "Progress"]
+__all__ = ["SweepConfig", "Call", "sweep", "load_config", "plan"]
