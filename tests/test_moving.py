@@ -275,8 +275,8 @@ def test_tasks_table_finds_each_tasks_functions():
 # -- learning (the CLI's train and eval paths) -----------------------------------------------------
 
 
-# 90 s on the shared 2-core machine (load ~7.5; 319 s at load ~6-7 with 128-unit layers): training,
-# then 3 compiled evaluations per task
+# ~150 s on the shared 2-core machine (load ~3) when it compiles, 42-48 s with JAX's compilation
+# cache warm (load ~2): training (~10 s of it), then 3 compiled evaluations per task
 @pytest.mark.slow
 def test_td3_learns_to_land_on_the_moving_deck(tmp_path):
     # 48 episodes of the measured configuration (docs/moving.md: TD3's defaults), as measured for
