@@ -2,7 +2,6 @@
 end visible, evaluation success beside reward, the references (pd, zero) as reference lines, the
 reward against environment steps on request (`uavland plot --x steps`)."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -128,10 +127,10 @@ def test_plot_draws_a_real_run_against_environment_steps(tmp_path, monkeypatch):
     from uavland.agents.run_log import EPISODES, EVALUATIONS, read_jsonl
     from uavland.cli.main import main
 
-    small = config.default_config("sac", episodes=8, eval_every=4, eval_episodes=4)
-    small = dataclasses.replace(small, agent=dataclasses.replace(small.agent, hidden_sizes=(16, 16)))
+    # SAC's defaults, as the CI learning run of test_agents_run.py: the same compiled block
+    # (fast.compile_key), so with the session's compilation cache this run compiles nothing.
     folder = tmp_path / "run"
-    run.train(small, folder, progress=False)
+    run.train(config.default_config("sac", episodes=16), folder, progress=False)
     drawn, reward_figure = [], plots.reward_figure
 
     def keep(*args, **kwargs):  # the figure plot_run draws (and closes once saved)
@@ -144,32 +143,29 @@ def test_plot_draws_a_real_run_against_environment_steps(tmp_path, monkeypatch):
 
     episodes, evaluations = read_jsonl(folder / EPISODES), read_jsonl(folder / EVALUATIONS)
     lengths = np.array([r["length"] for r in episodes])
-    assert len(lengths) == 8 and lengths.min() >= 1
+    assert len(lengths) == 16 and lengths.min() >= 1
     steps = np.cumsum(lengths)
     reward_ax, eval_ax = drawn[0].axes
     for line in reward_ax.get_lines():  # the reward per episode and its trailing average
         np.testing.assert_array_equal(line.get_xdata(), steps)
-    assert [e["episode"] for e in evaluations] == [4, 8]
+    assert [e["episode"] for e in evaluations] == [8, 16]
     rates = [
         line for line in eval_ax.get_lines() if line.get_label() in ("on the platform", "on the red square")
     ]
     assert len(rates) == 2
     for line in rates:
-        np.testing.assert_array_equal(line.get_xdata(), steps[[3, 7]])
+        np.testing.assert_array_equal(line.get_xdata(), steps[[7, 15]])
     assert eval_ax.get_xlabel() == plots.X_AXES["steps"]
     # Episodes that touchdown ends early: the axis follows their lengths, not episodes x 40.
-    varied = [
-        {**r, "length": length} for r, length in zip(episodes, (40, 12, 40, 7, 40, 40, 25, 3), strict=True)
-    ]
+    made_up = (40, 12, 40, 7, 40, 40, 25, 3) * 2
+    varied = [{**r, "length": length} for r, length in zip(episodes, made_up, strict=True)]
     fig = plots.reward_figure(varied, "sac", evaluations, x="steps")
-    np.testing.assert_array_equal(
-        fig.axes[0].get_lines()[1].get_xdata(), np.cumsum([40, 12, 40, 7, 40, 40, 25, 3])
-    )
-    assert list(fig.axes[1].get_lines()[0].get_xdata()) == [99, 207]
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[1].get_xdata(), np.cumsum(made_up))
+    assert list(fig.axes[1].get_lines()[0].get_xdata()) == [207, 414]
     plt.close(fig)
 
     default = plots.reward_figure(episodes, "sac", evaluations)  # the default axis: episodes
-    np.testing.assert_array_equal(default.axes[0].get_lines()[0].get_xdata(), np.arange(1, 9))
+    np.testing.assert_array_equal(default.axes[0].get_lines()[0].get_xdata(), np.arange(1, 17))
     with pytest.raises(ValueError, match="x must be one of"):
         plots.reward_figure(episodes, "sac", x="time")
     for fig in (*drawn, default):
