@@ -22,8 +22,8 @@ import jax
 
 from uavland import baselines, evaluation, policy
 from uavland.agents import fast, run
-from uavland.transfer import evaluate_on_mujoco
 from uavland.task.randomization import from_options
+from uavland.transfer import evaluate_on_mujoco
 
 COLUMNS = {  # name: (platform_collision, randomization preset); None: the embedded simulator
     "embedded": None,
