@@ -55,37 +55,88 @@ def test_replay_buffer_keeps_valid_rows_in_order_and_wraps():
     assert set(np.asarray(batch.reward).tolist()) <= {3.0, 4.0, 5.0, 6.0, 7.0}
 
 
-def _episode(rewards, terminated_last, pad=2):
-    """A 1-D episode whose observation at step t is t, padded with invalid rows."""
+def _n_step_rows(rewards, terminated_last, gamma, n, idle=2):
+    """A 1-D episode (observation t at step t) pushed step by step through ``replay.push``, then
+    ``idle`` steps of the grounded vehicle: the stored transitions in the order they completed."""
+    win, stored = replay.window(1, n, 1, 1), []
     steps = len(rewards)
-    obs = jnp.arange(steps + pad, dtype=jnp.float32)[:, None]
-    reward = jnp.asarray([*rewards, *([99.0] * pad)], jnp.float32)
-    terminated = jnp.zeros(steps + pad).at[steps - 1].set(float(terminated_last))
-    valid = jnp.arange(steps + pad) < steps
-    return obs, obs, reward, obs + 1.0, terminated, valid
+    for t in range(steps + idle):
+        flying = t < steps
+        win, rows, valid = replay.push(
+            win, jnp.full((1, 1), t, jnp.float32), jnp.full((1, 1), t, jnp.float32),
+            jnp.asarray([rewards[t] if flying else 99.0]), jnp.full((1, 1), t + 1.0),
+            jnp.asarray([flying and t == steps - 1 and terminated_last]),
+            jnp.asarray([flying and t == steps - 1 and not terminated_last]), jnp.asarray([flying]), gamma,
+        )  # fmt: skip
+        stored += [jax.tree.map(lambda x, i=i: float(np.asarray(x)[i].reshape(-1)[0]), rows)
+                   for i in np.flatnonzero(np.asarray(valid))]  # fmt: skip
+    return stored
 
 
 def test_n_step_returns_stop_at_a_termination_inside_the_window():
-    """3-step returns of a 4-step episode that ends in touchdown: the last two windows are cut
-    by it and do not bootstrap; the padding rows never leak in."""
+    """3-step returns of a 4-step episode that ends in touchdown: each step is stored as soon as
+    its window closes (step 0 after step 2, the rest at the touchdown), the last two windows are
+    cut by it and do not bootstrap; the idle steps after it store nothing."""
     g = 0.9
-    batch = replay.n_step(*_episode([1.0, 2.0, 3.0, 4.0], terminated_last=True), gamma=g, n=3)
+    rows = _n_step_rows([1.0, 2.0, 3.0, 4.0], terminated_last=True, gamma=g, n=3)
+    assert [r.obs for r in rows] == [0, 1, 2, 3]
     np.testing.assert_allclose(
-        batch.reward[:4], [1 + g * 2 + g * g * 3, 2 + g * 3 + g * g * 4, 3 + g * 4, 4], rtol=1e-6
+        [r.reward for r in rows], [1 + g * 2 + g * g * 3, 2 + g * 3 + g * g * 4, 3 + g * 4, 4], rtol=1e-6
     )
-    np.testing.assert_allclose(batch.next_obs[:4, 0], [3, 4, 4, 4])  # the observation after the window
-    np.testing.assert_allclose(batch.discount[:4], [g**3, 0.0, 0.0, 0.0], rtol=1e-6)
+    np.testing.assert_allclose([r.next_obs for r in rows], [3, 4, 4, 4])  # the observation after the window
+    np.testing.assert_allclose([r.discount for r in rows], [g**3, 0.0, 0.0, 0.0], rtol=1e-6)
+
+
+def test_n_step_transitions_are_stored_when_their_window_closes():
+    """With n = 3 step t's transition enters the buffer at step t + 2, not at the episode's end:
+    ``push`` returns it then, and the fast path's updates of the next step sample it."""
+    win, when = replay.window(1, 3, 1, 1), []
+    for t in range(6):
+        win, rows, valid = replay.push(
+            win, jnp.full((1, 1), t, jnp.float32), jnp.zeros((1, 1)), jnp.ones(1), jnp.full((1, 1), t + 1.0),
+            jnp.asarray([False]), jnp.asarray([False]), jnp.asarray([True]), 0.9,
+        )  # fmt: skip
+        when += [(t, float(rows.obs[i, 0])) for i in np.flatnonzero(np.asarray(valid))]
+    assert when == [(2, 0.0), (3, 1.0), (4, 2.0), (5, 3.0)]
+
+
+def test_storing_each_step_stores_the_round_end_transitions_sooner():
+    """A warm-up round (random actions: the same flights either way) leaves the same n-step
+    transitions in the buffer whether each step is stored when its window closes or the round's
+    episodes at its end; only the order they were stored in differs."""
+    cfg = config.default_config("sac", episodes=8)
+    carry = fast.init_carry(cfg, jax.random.PRNGKey(3))
+
+    def stored(store_each_step):
+        c = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, store_each_step=store_each_step))
+        after, (log, _) = jax.jit(lambda carry: fast.run_round(c, carry))(carry)
+        d, size = after.buffer.data, int(after.buffer.size)
+        assert size == int(np.sum(log.length))  # every step the vehicles flew
+        fields = (d.obs, d.action, d.reward, d.next_obs, d.discount)
+        rows = np.concatenate([np.asarray(x[:size]).reshape(size, -1) for x in fields], 1)
+        return rows[np.lexsort(rows.T[::-1])]
+
+    np.testing.assert_allclose(stored(True), stored(False), rtol=0, atol=1e-5)
+
+
+def test_an_old_run_config_resumes_as_it_trained():
+    """A run recorded before ``agent.store_each_step`` existed stored at the round's end: its full
+    config.json loads with False; a partial config file gets the algorithm's default."""
+    recorded = config.to_dict(config.default_config("sac"))
+    del recorded["agent"]["store_each_step"]
+    assert config.from_dict(recorded).agent.store_each_step is False
+    assert config.from_dict({"algo": "sac", "agent": {"n_steps": 3}}).agent.store_each_step is True
 
 
 def test_n_step_returns_bootstrap_through_a_truncation():
     """The same episode cut by the time limit: the shortened windows bootstrap with gamma^m."""
     g = 0.9
-    batch = replay.n_step(*_episode([1.0, 2.0, 3.0, 4.0], terminated_last=False), gamma=g, n=3)
-    np.testing.assert_allclose(batch.next_obs[:4, 0], [3, 4, 4, 4])
-    np.testing.assert_allclose(batch.discount[:4], [g**3, g**3, g**2, g], rtol=1e-6)
-    one = replay.n_step(*_episode([1.0, 2.0, 3.0, 4.0], terminated_last=True), gamma=g, n=1)
-    np.testing.assert_allclose(one.reward[:4], [1, 2, 3, 4])  # n = 1: the one-step transition
-    np.testing.assert_allclose(one.discount[:4], [g, g, g, 0.0], rtol=1e-6)
+    rows = _n_step_rows([1.0, 2.0, 3.0, 4.0], terminated_last=False, gamma=g, n=3)
+    np.testing.assert_allclose([r.next_obs for r in rows], [3, 4, 4, 4])
+    np.testing.assert_allclose([r.discount for r in rows], [g**3, g**3, g**2, g], rtol=1e-6)
+    one = _n_step_rows([1.0, 2.0, 3.0, 4.0], terminated_last=True, gamma=g, n=1)
+    np.testing.assert_allclose([r.reward for r in one], [1, 2, 3, 4])  # n = 1: the one-step transition
+    np.testing.assert_allclose([r.discount for r in one], [g, g, g, 0.0], rtol=1e-6)
 
 
 def test_updates_per_transition_is_the_same_ratio_on_both_paths():

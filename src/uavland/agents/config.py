@@ -98,6 +98,11 @@ class AgentConfig:
     #: Steps of the n-step return each stored transition carries (``replay.n_step``); 1 is the
     #: one-step target. Rainbow (Hessel et al. 2018) uses 3; measured here: docs/agents.md.
     n_steps: int = 1
+    #: When a step enters the replay buffer: as soon as its n-step window closes (True: n - 1
+    #: steps after it was flown, or at its episode's end; SB3 and CleanRL store every step at
+    #: once), or when its round of episodes ends (False: the updates during a round sample the
+    #: rounds before it). Measured here: docs/agents.md, "Sample efficiency".
+    store_each_step: bool = False
     #: A LayerNorm after each hidden layer of the critics (RLPD, Ball et al. 2023; DroQ, Hiraoka
     #: et al. 2022, without its dropout); measured here: docs/agents.md, "Sample efficiency".
     critic_layer_norm: bool = False
@@ -134,6 +139,9 @@ class SACConfig(AgentConfig):
     # seed solves (median 32 episodes on both sets; the shared defaults: none) and the last policy
     # lands on red from 97-100 % of starts.
     n_steps: int = 5
+    #: Fresh steps in the buffer: SAC solves in a median of 24 episodes against 32 over three sets
+    #: of 5 seeds (TD3 solved later with them, and stores at the round's end).
+    store_each_step: bool = True
     actor_lr: float = 1e-4
     #: LayerNorm critics: the last policy steady on red (with 128 units and without them: 77-100 %).
     critic_layer_norm: bool = True
@@ -331,12 +339,22 @@ def _build(cls, values: dict[str, Any], what: str):
 ADDED_AGENT_FIELDS: dict[str, Any] = {"critic_layer_norm": False}
 
 
+#: Agent fields added after runs were recorded without them, and the value those runs trained
+#: with: a recorded agent section (``to_dict`` writes every field) that has every other field
+#: but lacks one of these gets its old value, not today's default, so an old run folder or
+#: comparison resumes as it trained. A partial section (a config file) gets the defaults.
+RECORDED_BEFORE = {"store_each_step": False}
+
+
 def from_dict(values: dict[str, Any]) -> TrainConfig:
     values = dict(values)
     algo = values.pop("algo", "sac")
     if algo not in AGENT_CONFIGS:
         raise ValueError(f"algo must be one of {sorted(AGENT_CONFIGS)}, got {algo!r}")
-    agent = _build(AGENT_CONFIGS[algo], values.pop("agent", {}), f"agent ({algo})")
+    agent_values = dict(values.pop("agent", {}))
+    if {f.name for f in dataclasses.fields(AGENT_CONFIGS[algo])} - set(RECORDED_BEFORE) <= set(agent_values):
+        agent_values = {**RECORDED_BEFORE, **agent_values}
+    agent = _build(AGENT_CONFIGS[algo], agent_values, f"agent ({algo})")
     task = _build(LandingParams, values.pop("task", {}), "task")
     valid = {f.name for f in dataclasses.fields(TrainConfig)} - {"algo", "agent", "task"}
     wrong = sorted(set(values) - valid)

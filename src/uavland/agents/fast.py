@@ -109,9 +109,11 @@ def run_round(
     updating as transitions are earned.
 
     Every step earns ``updates_per_transition`` updates per vehicle still flying (none for the
-    idle steps after a touchdown: ``updates.updates_due``). The round's episodes enter the replay
-    buffer as n-step transitions (``replay.n_step``) when the round ends, so the updates during
-    a round sample the rounds before it."""
+    idle steps after a touchdown: ``updates.updates_due``). With ``agent.store_each_step`` each
+    step enters the replay buffer as an n-step transition as soon as its window closes
+    (``replay.push``: n - 1 steps later, or at its episode's end), so the updates sample the
+    round so far, as SB3's do; without it the round's episodes enter it when the round ends
+    (``replay.n_step``), and the updates during a round sample the rounds before it."""
     algo = algorithm(config.algo)
     params = training_env_params(config)
     n, a_size = config.num_envs, landing.ACTION_SIZE
@@ -121,7 +123,7 @@ def run_round(
     learning = carry.rounds >= config.warmup_rounds  # unbatched under vmap over seeds: a real cond
 
     def step(c, key):
-        agent, states, obs, done, stored, log = c
+        agent, buffer, win, states, obs, done, stored, log = c
         k_explore, k_random, k_update = jax.random.split(key, 3)
         action = jnp.where(
             learning,
@@ -134,7 +136,7 @@ def run_round(
         active = ~done
         now = stored + jnp.sum(active, dtype=jnp.int32)
         count = jnp.where(learning, updates.updates_due(config, stored, now), 0)
-        agent, metrics = updates.gradient_updates(config, agent, carry.buffer, k_update, count)
+        agent, metrics = updates.gradient_updates(config, agent, buffer, k_update, count)
         ending = active & (terminated | truncated)
         log = EpisodeLog(
             log.episode_return + jnp.where(active, reward, 0.0),
@@ -145,21 +147,27 @@ def run_round(
             jnp.where(ending, info["distance_to_center"], log.distance_to_center),
         )
         flown = (obs, action, config.agent.reward_scale * reward, next_obs, terminated, active)
-        return (agent, states, next_obs, done | terminated | truncated, now, log), (flown, metrics)
+        if config.agent.store_each_step:
+            gamma = config.agent.gamma
+            win, rows, complete = replay.push(win, *flown[:-2], terminated, truncated, active, gamma)
+            buffer, flown = replay.add(buffer, rows, complete), ()
+        c = (agent, buffer, win, states, next_obs, done | terminated | truncated, now, log)
+        return c, (flown, metrics)
 
     zeros = jnp.zeros(n, jnp.float32)
     log = EpisodeLog(zeros, jnp.zeros(n, jnp.int32), zeros > 0, zeros > 0, zeros, zeros)
     grounded = jnp.arange(n) >= (n if vehicles is None else vehicles)
-    c = (carry.agent, states, obs, grounded, jnp.zeros((), jnp.int32), log)
-    (agent, _, _, _, _, log), (flown, metrics) = jax.lax.scan(
-        step, c, jax.random.split(k_steps, config.task.max_steps)
-    )
-    # (steps, vehicles, ...) -> each vehicle's episode as n-step transitions -> one (steps * n) add.
-    per_vehicle = jax.vmap(
-        lambda *episode: replay.n_step(*episode, config.agent.gamma, config.agent.n_steps), in_axes=1
-    )
-    transitions = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), per_vehicle(*flown))
-    buffer = replay.add(carry.buffer, transitions, flown[-1].T.reshape(-1))
+    win = replay.window(n, config.agent.n_steps, obs.shape[-1], a_size)
+    c = (carry.agent, carry.buffer, win, states, obs, grounded, jnp.zeros((), jnp.int32), log)
+    steps = jax.random.split(k_steps, config.task.max_steps)
+    (agent, buffer, *_, log), (flown, metrics) = jax.lax.scan(step, c, steps)
+    if not config.agent.store_each_step:
+        # (steps, vehicles, ...) -> each vehicle's episode as n-step transitions -> one (steps * n) add.
+        per_vehicle = jax.vmap(
+            lambda *episode: replay.n_step(*episode, config.agent.gamma, config.agent.n_steps), in_axes=1
+        )
+        transitions = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), per_vehicle(*flown))
+        buffer = replay.add(buffer, transitions, flown[-1].T.reshape(-1))
     metrics = jax.tree.map(jnp.nanmean, metrics)
     return Carry(agent, buffer, key, carry.rounds + 1), (log, metrics)
 

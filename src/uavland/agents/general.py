@@ -8,8 +8,9 @@ Conventions: the action space must be a ``Box``; the agent acts in [-1, 1] and i
 rescaled to ``[low, high]`` (the buffer stores the normalised action). Bootstrapping follows
 ``terminated`` only: an episode cut by a ``TimeLimit`` (``truncated``) bootstraps from its real
 last observation. Each environment step earns ``config.updates_per_transition`` updates, as on
-the fast path (``updates.updates_due``); an episode enters the replay buffer as n-step
-transitions (``replay.n_step``) when it ends.
+the fast path (``updates.updates_due``); each step enters the replay buffer as an n-step
+transition (``replay.push``) when its window closes or when its episode ends, as
+``agent.store_each_step`` says (on the fast path: when its round ends).
 The fast path's ``num_envs``, ``eval_*`` and ``task`` fields are not used here.
 
 Resumable: everything training needs to go on (agent, replay buffer, RNG key, episodes done) is
@@ -100,25 +101,14 @@ def spaces_of(env: gym.Env) -> tuple[int, int]:
     return _spaces(env)[:2]
 
 
-#: Episodes are padded to a multiple of this many steps before they are stored, so that storing
-#: compiles once per bucket of lengths, not once per length.
-_EPISODE_BUCKET = 64
-
-
-def _padded(flown: list[tuple]) -> tuple[np.ndarray, ...]:
-    """An episode's (obs, action, reward, next_obs, terminated) steps as arrays padded to the
-    bucket, and the mask of its real steps."""
-    size = -(-len(flown) // _EPISODE_BUCKET) * _EPISODE_BUCKET
-    columns = [np.asarray(column, np.float32) for column in zip(*flown, strict=True)]
-    pad = lambda x: np.concatenate([x, np.zeros((size - len(x), *x.shape[1:]), np.float32)])  # noqa: E731
-    valid = np.arange(size) < len(flown)
-    return (*(pad(c) for c in columns), valid)
-
-
-def _store_episode(config: TrainConfig, buffer, obs, action, reward, next_obs, terminated, valid):
-    episode = replay.n_step(obs, action, reward, next_obs, terminated, valid, config.agent.gamma,
-                            config.agent.n_steps)  # fmt: skip
-    return replay.add(buffer, episode, valid)
+def _push(config: TrainConfig, win, obs, action, reward, next_obs, terminated, truncated):
+    """One step of the one vehicle into the n-step window: the window, and the transitions it
+    completed with their validity (``replay.push``)."""
+    one = lambda x: jnp.asarray(x, jnp.float32)[None]  # noqa: E731
+    return replay.push(
+        win, one(obs), one(action), one(reward), one(next_obs), one(terminated) > 0, one(truncated) > 0,
+        jnp.ones(1, bool), config.agent.gamma,
+    )  # fmt: skip
 
 
 @lru_cache(maxsize=8)
@@ -128,9 +118,12 @@ def _compiled(config: TrainConfig):
     second run) neither traces nor compiles them again."""
     algo = algorithm(config.algo)
     explore = jax.jit(lambda agent, obs, key: algo.explore(config.agent, agent, obs[None], key)[0])
-    store = jax.jit(partial(_store_episode, config))
+    push = jax.jit(partial(_push, config))
+    # The buffer is donated: stored in place, not copied on every step (train_gym copies the
+    # state it hands out at episode ends).
+    store = jax.jit(replay.add, donate_argnums=0)
     learn = jax.jit(partial(updates.gradient_updates, config))
-    return explore, store, learn
+    return explore, push, store, learn
 
 
 def train_gym(
@@ -153,9 +146,10 @@ def train_gym(
     obs_size, action_size, low, high = _spaces(env)
     state = init_state(config, obs_size, action_size) if start is None else start
     check_progress(state, config)
-    explore, store, learn = _compiled(config)
+    explore, push, store, learn = _compiled(config)
     run = GymRun(config, state, action_low=low, action_high=high)
-    agent, buffer, key = state.agent, state.buffer, state.key
+    agent, key = state.agent, state.key
+    buffer = jax.tree.map(jnp.copy, state.buffer)  # ``store`` donates it: leave ``start``'s alone
     learned_from = 0  # transitions flown by the learning policy in this call
     handed_over = None  # the state on_checkpoint had last
 
@@ -164,7 +158,8 @@ def train_gym(
             warmup = episode < config.warmup_episodes
             key, k_reset = jax.random.split(key)
             obs, _ = env.reset(seed=int(jax.random.randint(k_reset, (), 0, 2**31 - 1)))
-            total, length, done, flown = 0.0, 0, False, []
+            total, length, done = 0.0, 0, False
+            win, completed = replay.window(1, config.agent.n_steps, obs_size, action_size), []
             while not done:
                 key, k_act, k_update = jax.random.split(key, 3)
                 if warmup:
@@ -175,22 +170,29 @@ def train_gym(
                 next_obs, reward, terminated, truncated, _ = env.step(
                     env_action.astype(env.action_space.dtype)
                 )
-                flown.append((obs, action, config.agent.reward_scale * reward, next_obs, terminated))
                 if not warmup:
                     count = int(updates.updates_due(config, learned_from, learned_from + 1))
                     learned_from += 1
                     if count:
                         agent, _ = learn(agent, buffer, k_update, count)
+                scaled = config.agent.reward_scale * reward
+                win, *rows = push(win, obs, action, scaled, next_obs, terminated, truncated)
+                if config.agent.store_each_step:
+                    buffer = store(buffer, *rows)
+                else:  # at the episode's end
+                    completed.append(rows)
                 obs, total, length = next_obs, total + float(reward), length + 1
                 done = terminated or truncated
-            buffer = store(buffer, *_padded(flown))
             record = {
                 "episode": episode + 1,
                 "episode_return": total,
                 "length": length,
                 "terminated": bool(terminated),
             }
-            run.state = GymState(agent, buffer, key, jnp.asarray(episode + 1, jnp.int32))
+            for rows in completed:
+                buffer = store(buffer, *rows)
+            stored = jax.tree.map(jnp.copy, buffer)  # the next step's ``store`` donates ``buffer``
+            run.state = GymState(agent, stored, key, jnp.asarray(episode + 1, jnp.int32))
             run.episodes.append(record)
             if on_episode is not None:
                 on_episode(record)

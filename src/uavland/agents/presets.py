@@ -27,6 +27,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "agent.actor_lr": 3e-4,
         "agent.critic_lr": 1e-3,
         "agent.critic_layer_norm": False,
+        "agent.store_each_step": False,
         "updates_per_transition": 1.0,
     },
 }

@@ -13,6 +13,8 @@ With n = 1 this is the usual one-step transition.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 
@@ -77,7 +79,8 @@ def n_step(
     gamma: float,
     n: int,
 ) -> Batch:
-    """The n-step transitions of one episode, given as its T one-step transitions.
+    """The n-step transitions of one episode, given as its T one-step transitions, all at once
+    (``push`` makes the same ones step by step, each as soon as it is complete).
 
     Rows ``t`` with ``valid[t]`` are the episode's steps (a prefix: the episode ends at its last
     valid step, by termination or truncation); the rest are ignored. Row t of the result starts
@@ -100,3 +103,63 @@ def n_step(
     last = jnp.clip(jnp.arange(steps) + length - 1, 0, steps - 1)
     discount = jnp.where(terminated[last] > 0, 0.0, gamma ** length.astype(jnp.float32))
     return Batch(obs, action, total, next_obs[last], discount.astype(jnp.float32))
+
+
+@pytree_dataclass
+class Window:
+    """Each vehicle's last transitions whose n-step window is still open, oldest first: the
+    leading axes are (vehicles, n). ``reward`` is the discounted sum of the window so far,
+    ``steps`` its length m, ``open`` which slots hold a transition."""
+
+    obs: jnp.ndarray  # (vehicles, n, obs_size)
+    action: jnp.ndarray  # (vehicles, n, action_size)
+    reward: jnp.ndarray  # (vehicles, n)
+    steps: jnp.ndarray  # (vehicles, n) int32
+    open: jnp.ndarray  # (vehicles, n) bool
+
+
+def window(vehicles: int, n: int, obs_size: int, action_size: int) -> Window:
+    """An empty window of ``n``-step returns for ``vehicles`` vehicles."""
+    z = lambda *shape: jnp.zeros((vehicles, n, *shape), jnp.float32)  # noqa: E731
+    return Window(z(obs_size), z(action_size), z(), jnp.zeros((vehicles, n), jnp.int32),
+                  jnp.zeros((vehicles, n), bool))  # fmt: skip
+
+
+def push(
+    win: Window,
+    obs: jnp.ndarray,
+    action: jnp.ndarray,
+    reward: jnp.ndarray,
+    next_obs: jnp.ndarray,
+    terminated: jnp.ndarray,
+    truncated: jnp.ndarray,
+    active: jnp.ndarray,
+    gamma: float,
+) -> tuple[Window, Batch, jnp.ndarray]:
+    """One step of every vehicle (rows of the arguments; ``active`` false for a vehicle that is
+    not flying, whose step is ignored) into the window. Returns the window and the n-step
+    transitions this step completed, as ``vehicles * n`` rows and their validity, for ``add``.
+
+    A transition is complete when its window holds n steps, or when the episode ends inside it
+    (termination: discount 0; truncation: gamma^m, bootstrapping from the real last
+    observation). So each step of an episode enters the buffer n - 1 steps after it was flown,
+    or at the episode's end if that comes first: the updates of the next step already sample it
+    (SB3's ``NStepReplayBuffer`` computes the same returns at sampling time)."""
+    vehicles, n = win.open.shape
+    active = jnp.asarray(active, bool)
+    reward = jnp.where(active, reward, 0.0)
+    # every open window takes this step's reward, discounted by its length so far
+    grown = jnp.where(win.open, win.reward + gamma ** win.steps.astype(jnp.float32) * reward[:, None], 0.0)
+    shift = lambda old, new: jnp.concatenate([old[:, 1:], new[:, None].astype(old.dtype)], axis=1)  # noqa: E731
+    win = Window(
+        shift(win.obs, obs), shift(win.action, action), shift(grown, reward),
+        shift(win.steps + win.open, jnp.ones(vehicles, jnp.int32)), shift(win.open, active),
+    )  # fmt: skip
+    ended = jnp.asarray(terminated, bool) | jnp.asarray(truncated, bool)
+    complete = win.open & ((win.steps >= n) | ended[:, None])
+    discount = jnp.where(jnp.asarray(terminated, bool)[:, None], 0.0, gamma ** win.steps.astype(jnp.float32))
+    rows = Batch(
+        win.obs.reshape(vehicles * n, -1), win.action.reshape(vehicles * n, -1), win.reward.reshape(-1),
+        jnp.repeat(next_obs, n, axis=0), discount.reshape(-1),
+    )  # fmt: skip
+    return dataclasses.replace(win, open=win.open & ~complete), rows, complete.reshape(-1)
