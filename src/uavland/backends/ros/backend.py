@@ -627,9 +627,11 @@ class RosBackend:
             raise BackendError(f"sim-node at {self.ns} refused to teleport: {reply.message}")
         expected = local_target.astype(np.float32).astype(np.float64)  # the simulator's precision
 
-        def arrived() -> bool:  # pose and velocity come on separate topics, in either order
-            return (self._counts["pose"] > before[0] and self._counts["velocity"] > before[1]
-                    and np.array_equal(self._pose[0], expected))  # fmt: skip
+        # Pose and velocity come on separate topics, in either order, and a message of the flight
+        # before may still be on its way when the counts are read: wait for the hover itself.
+        def arrived() -> bool:
+            counted = self._counts["pose"] > before[0] and self._counts["velocity"] > before[1]
+            return counted and np.array_equal(self._pose[0], expected) and not np.any(self._velocity[0])
 
         self._wait(arrived, f"{topics.name(self.ns, topics.POSE)} and "
                    f"{topics.name(self.ns, topics.VELOCITY)} after teleport")  # fmt: skip
