@@ -134,15 +134,16 @@ class TD3Config(DDPGConfig):
 
 @dataclass(frozen=True)
 class SACConfig(AgentConfig):
-    # Measured on the landing task (docs/agents.md, "Sample efficiency"; two sets of 5 seeds x 152
-    # episodes): with 5-step returns, a slower actor and LayerNorm critics on 64-unit layers every
-    # seed solves (median 32 episodes on both sets; the shared defaults: none) and the last policy
-    # lands on red from 97-100 % of starts.
+    # Measured on the landing task (docs/agents.md, "Sample efficiency"; sets of 5 seeds x 150-152
+    # episodes): with 5-step returns, each step stored at once, a slow actor and LayerNorm critics
+    # on 64-unit layers every seed solves (the shared defaults: none) and the last policy lands on
+    # red from >= 96 % of starts on the seeds of `uavland train --seed 0..4`.
     n_steps: int = 5
-    #: Fresh steps in the buffer: SAC solves in a median of 24 episodes against 32 over three sets
+    #: Fresh steps in the buffer: SAC solved in a median of 24 episodes against 32 over three sets
     #: of 5 seeds (TD3 solved later with them, and stores at the round's end).
     store_each_step: bool = True
-    actor_lr: float = 1e-4
+    #: With fresh steps, 1e-4 left two last policies of five at 86-89 % on red; 5e-5 none under 96 %.
+    actor_lr: float = 5e-5
     #: LayerNorm critics: the last policy steady on red (with 128 units and without them: 77-100 %).
     critic_layer_norm: bool = True
     #: Learn the temperature to hold the policy's entropy at ``target_entropy`` (SB3 ent_coef="auto").
