@@ -333,18 +333,13 @@ def _build(cls, values: dict[str, Any], what: str):
     return cls(**out)
 
 
-#: Agent fields added after run folders were first saved, with the value that reproduces those
-#: runs: a saved config.json without the field trained with that value (``agents.run.read_config``
-#: fills it in, and ``agents.run.config_digest`` leaves it out at that value, so older runs keep
-#: their digest). A new run without the field takes the algorithm's current default instead.
-ADDED_AGENT_FIELDS: dict[str, Any] = {"critic_layer_norm": False}
-
-
-#: Agent fields added after runs were recorded without them, and the value those runs trained
-#: with: a recorded agent section (``to_dict`` writes every field) that has every other field
-#: but lacks one of these gets its old value, not today's default, so an old run folder or
-#: comparison resumes as it trained. A partial section (a config file) gets the defaults.
-RECORDED_BEFORE = {"store_each_step": False}
+#: Agent fields added after runs were first recorded, with the value that reproduces those runs:
+#: a recorded agent section (``to_dict`` writes every field: a run's config.json, a comparison's
+#: results.json) that has every other field but not this one trained with that value, which
+#: ``from_dict`` fills in (and ``agents.run.config_digest`` leaves out at that value, so older
+#: runs keep their digest). A partial section (a config file, ``--set``) takes the algorithm's
+#: current default instead.
+ADDED_AGENT_FIELDS: dict[str, Any] = {"critic_layer_norm": False, "store_each_step": False}
 
 
 def from_dict(values: dict[str, Any]) -> TrainConfig:
@@ -353,8 +348,9 @@ def from_dict(values: dict[str, Any]) -> TrainConfig:
     if algo not in AGENT_CONFIGS:
         raise ValueError(f"algo must be one of {sorted(AGENT_CONFIGS)}, got {algo!r}")
     agent_values = dict(values.pop("agent", {}))
-    if {f.name for f in dataclasses.fields(AGENT_CONFIGS[algo])} - set(RECORDED_BEFORE) <= set(agent_values):
-        agent_values = {**RECORDED_BEFORE, **agent_values}
+    others = {f.name for f in dataclasses.fields(AGENT_CONFIGS[algo])} - set(ADDED_AGENT_FIELDS)
+    if others <= set(agent_values):  # a run recorded before the added fields existed
+        agent_values = {**ADDED_AGENT_FIELDS, **agent_values}
     agent = _build(AGENT_CONFIGS[algo], agent_values, f"agent ({algo})")
     task = _build(LandingParams, values.pop("task", {}), "task")
     valid = {f.name for f in dataclasses.fields(TrainConfig)} - {"algo", "agent", "task"}

@@ -125,11 +125,8 @@ def read_config(directory: str | Path) -> TrainConfig:
             f"no {CONFIG} in {str(directory)!r}: is it a folder written by `uavland train`?"
         )
     try:
-        values = json.loads(path.read_text())
-        # a run saved before a field existed trained with the field's earlier value
-        if isinstance(values, dict) and isinstance(values.get("agent"), dict):
-            values["agent"] = {**ADDED_AGENT_FIELDS, **values["agent"]}
-        return from_dict(values)
+        # (a run saved before an agent field existed gets the field's earlier value: from_dict)
+        return from_dict(json.loads(path.read_text()))
     except (ValueError, KeyError, TypeError) as err:  # JSONDecodeError is a ValueError
         raise ValueError(f"{str(path)!r} is not a valid TrainConfig ({type(err).__name__}: {err})") from err
 
