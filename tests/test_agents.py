@@ -104,7 +104,8 @@ def test_storing_each_step_stores_the_round_end_transitions_sooner():
     """A warm-up round (random actions: the same flights either way) leaves the same n-step
     transitions in the buffer whether each step is stored when its window closes or the round's
     episodes at its end; only the order they were stored in differs."""
-    cfg = config.default_config("sac", episodes=8)
+    cfg = config.default_config("ddpg", episodes=8)  # the storing is the same for every algorithm
+    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, hidden_sizes=(16,), batch_size=32))
     carry = fast.init_carry(cfg, jax.random.PRNGKey(3))
 
     def stored(store_each_step):
