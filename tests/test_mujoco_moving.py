@@ -83,6 +83,25 @@ def test_a_vehicle_that_lands_on_the_moving_deck_is_carried():
     assert np.all(np.abs(carried[:, 2] - TASK.gear_height) < 0.02)  # standing on it, not fallen through
 
 
+def test_trajectories_of_chunks_that_end_at_different_steps_line_up():
+    """Two starts on a one-vehicle fleet are two chunks that end when their own episode does: the
+    recorded flights come back side by side, the one that ended sooner held at its last row."""
+    fleet = MovingPlatformFleet(1)
+    motion = mp.PlatformMotion("line", speed=1.0, heading=0.0, random_heading=False)
+    starts = np.array([[0.5, -0.5, 2.0], [2.0, 2.0, 4.0]])
+    episodes, relative, decks = evaluate_moving(
+        baselines.TrackingController(), fleet, starts, motion, record_trajectory=True
+    )
+    lengths = np.asarray(episodes.length)
+    assert lengths[0] != lengths[1]  # the chunks ended at different steps
+    assert relative.shape == (lengths.max() + 1, 2, 6) and decks.shape == (lengths.max() + 1, 2, 3)
+    short = int(np.argmin(lengths))
+    np.testing.assert_array_equal(
+        relative[lengths[short] :, short],
+        relative[lengths[short], short][None].repeat(lengths.max() - lengths[short] + 1, axis=0),
+    )
+
+
 def test_without_the_deck_colliding_the_vehicle_is_left_behind():
     # The same flight with the platform only drawn: the disarmed vehicle drops through it.
     episodes, relative, decks = _land_and_ride(collision=False)

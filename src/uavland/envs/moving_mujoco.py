@@ -108,7 +108,8 @@ def evaluate_moving(
     """Fly one episode of the moving task from each world start (n, 3) on ``fleet`` and return
     ``Episodes`` (and, if ``record_trajectory``, the true observations relative to each deck,
     (steps + 1, n, 6), and the decks' world positions, (steps + 1, n, 3), the ``carry_steps``
-    included).
+    included; steps is the longest chunk's, and a chunk of ``fleet.n`` episodes that ended sooner
+    holds its last row).
 
     ``policy`` maps observations (k, 6) to actions (k, 2); one with ``uses_platform_velocity``
     (``baselines.TrackingController``) also gets the platforms' world velocities (k, 3).
@@ -139,10 +140,14 @@ def evaluate_moving(
     episodes = jax.tree.map(lambda *parts: np.concatenate(parts), *[c[0] for c in chunks])
     if not record_trajectory:
         return episodes
+    # Chunks end when their own episodes do: one that ended sooner holds its last row (as
+    # transfer.evaluate_on_backend holds a flight after its end), so the chunks line up.
+    rows = max(len(c[1]) for c in chunks)
+    held = lambda x: np.concatenate([x, np.repeat(x[-1:], rows - len(x), axis=0)])  # noqa: E731
     return (
         episodes,
-        np.concatenate([c[1] for c in chunks], axis=1),
-        np.concatenate([c[2] for c in chunks], axis=1),
+        np.concatenate([held(c[1]) for c in chunks], axis=1),
+        np.concatenate([held(c[2]) for c in chunks], axis=1),
     )
 
 
