@@ -157,6 +157,29 @@ def test_render_on_the_moving_task_films_the_platform_moving(tmp_path, capsys):
     assert "--trajectory 'circle' needs --env uavland/MovingPlatform-v0" in capsys.readouterr().err
 
 
+def test_the_gym_env_on_mujoco_counts_a_foot_on_the_deck_as_evaluate_moving_does():
+    """On MuJoCo the moving deck is solid by default: a foot's contact is the touchdown, in the
+    Gymnasium env as in ``evaluate_moving``, so one flight ends at the same step with the same
+    measures either way. Before, from this start the env's episode ran its 40 steps with the
+    vehicle standing on the deck, while evaluate_moving's touched down at step 25."""
+    import gymnasium as gym
+
+    start, motion = [2.2, -0.5, 2.0], mp.PlatformMotion("circle")
+    env = gym.make("uavland/MovingPlatform-v0", backend="mujoco", platform={"trajectory": "circle"})
+    assert env.unwrapped.backend.platform_collision
+    obs, _ = env.reset(options={"start": start})
+    policy, done, steps = baselines.TrackingController(), False, 0
+    while not done:
+        action = np.asarray(policy(obs, env.unwrapped.platform_velocity), np.float32)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps, done = steps + 1, terminated or truncated
+    fleet = MovingPlatformFleet(1)
+    episodes = evaluate_moving(baselines.TrackingController(), fleet, np.array([start]), motion)
+    assert info["touchdown"] and steps == int(episodes.length[0])
+    assert info["touchdown_speed"] == pytest.approx(float(episodes.touchdown_speed[0]), abs=1e-5)
+    assert info["distance_to_center"] == pytest.approx(float(episodes.distance_to_center[0]), abs=1e-5)
+
+
 def test_the_gym_env_on_mujoco_flies_the_moving_deck_and_refuses_what_it_cannot():
     import gymnasium as gym
 

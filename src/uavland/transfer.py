@@ -185,7 +185,7 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         starts = np.concatenate([starts, np.repeat(starts[:1], n - k, axis=0)])
         keys = list(keys) + [keys[0]] * (n - k)
     f = _randomization_functions(r, fleet.control_dt)
-    collision = getattr(fleet, "platform_collision", False)
+    collision = stepping.counts_contact(fleet)
     # A gear contact is the touchdown, also when a tilted vehicle strikes the platform with one
     # foot while its body origin is still above the touchdown height.
     stepper = stepping.Stepper(task, fleet, batched=True, contact_touchdown=collision)

@@ -26,7 +26,7 @@ from uavland.backends.mujoco.moving import MovingPlatformFleet
 from uavland.backends.mujoco.sim import MujocoFleet
 from uavland.envs import moving
 from uavland.evaluation import Episodes
-from uavland.task import landing
+from uavland.task import landing, stepping
 from uavland.task import moving_platform as mp
 from uavland.task.moving_stepping import MovingStepper
 from uavland.vehicle.iris import IrisParams
@@ -162,7 +162,7 @@ def _fly(policy, fleet: MovingPlatformFleet, starts, task, motion, on_substep, c
     driven = _DrivenFleet(fleet, f)
     # With the deck colliding, a foot on it is a touchdown (as transfer.evaluate_on_backend).
     stepper = MovingStepper(task, driven, sink_rate=fleet.sim.px4.z_vel_max_down, batched=True,
-                            contact_touchdown=fleet.platform_collision)  # fmt: skip
+                            contact_touchdown=stepping.counts_contact(fleet))  # fmt: skip
     fleet.set_vehicles([fleet.sim.iris] * n)
     state, obs = stepper.reset(starts)
     feed_forward = getattr(policy, "uses_platform_velocity", False)
@@ -262,6 +262,17 @@ class MovingPlatformBackend:
         """World position (m) and velocity (m/s) of the platform's top centre now, float32."""
         position, velocity = self.fleet.read_platforms()
         return position[0], velocity[0]
+
+    @property
+    def platform_collision(self) -> bool:
+        """Whether the platform is solid: then a foot's contact with it is a touchdown (``Stepper``'s
+        ``contact_touchdown``, as the fleet evaluators count it)."""
+        return self.fleet.platform_collision
+
+    @property
+    def platform_contact(self) -> bool:
+        """Whether a foot touched the platform during the last step."""
+        return bool(self.fleet.platform_contact[0])
 
     def set_vehicle(self, iris: IrisParams) -> None:
         self.fleet.set_vehicles([iris])

@@ -96,6 +96,14 @@ def python_info(info: dict) -> dict:
     return {k: (bool(v) if np.asarray(v).dtype == bool else float(v)) for k, v in info.items()}
 
 
+def counts_contact(backend) -> bool:
+    """Whether ``Stepper(..., contact_touchdown=...)`` should count a foot's contact with the
+    platform on ``backend`` as a touchdown: where the backend's platform is solid (MuJoCo's
+    ``platform_collision``), as ``transfer.evaluate_on_backend`` and the moving task's
+    ``evaluate_moving`` count it."""
+    return bool(getattr(backend, "platform_collision", False))
+
+
 class Stepper:
     """The landing task's episode on ``backend`` (a ``Backend``; with ``batched``, a fleet: a
     backend whose ``reset``, ``step`` and ``read`` take and give (n, ...) arrays, such as

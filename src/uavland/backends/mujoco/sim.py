@@ -300,6 +300,17 @@ class MujocoBackend:
         return position[0], velocity[0]
 
     @property
+    def platform_collision(self) -> bool:
+        """Whether the platform is solid: then a foot's contact with it is a touchdown (``Stepper``'s
+        ``contact_touchdown``, as the fleet evaluators count it)."""
+        return self.fleet.platform_collision
+
+    @property
+    def platform_contact(self) -> bool:
+        """Whether a foot touched the platform during the last step."""
+        return bool(self.fleet.platform_contact[0])
+
+    @property
     def peak_platform_force(self) -> float:
         """Largest normal force of the platform on the feet since reset, N (the landing's impact;
         0 unless ``platform_collision``)."""
