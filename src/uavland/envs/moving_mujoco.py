@@ -23,7 +23,7 @@ import numpy as np
 
 from uavland.backends.embedded import SimParams
 from uavland.backends.mujoco.moving import MovingPlatformFleet
-from uavland.backends.mujoco.sim import MujocoFleet
+from uavland.backends.mujoco.sim import MujocoFleet, OneVehicle
 from uavland.envs import moving
 from uavland.evaluation import Episodes
 from uavland.task import landing, stepping
@@ -226,7 +226,7 @@ def evaluate_moving_on_mujoco(
     return {name: summarize(evaluate_moving(p, fleet, starts, motion, task)) for name, p in policies.items()}
 
 
-class MovingPlatformBackend:
+class MovingPlatformBackend(OneVehicle):
     """One iris over its moving platform on MuJoCo, behind the ``Backend`` interface and
     ``read_platform`` (what ``MovingPlatformEnv`` reads with any backend). At every ``reset`` the
     platform's path is drawn from the start as ``moving.reset_to`` draws it without a key, so an
@@ -254,31 +254,13 @@ class MovingPlatformBackend:
         force = None if external_force is None else np.asarray(external_force)[None]
         self._driven.step(np.asarray(velocity_setpoint)[None], armed=armed, external_force=force)
 
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        position, velocity = self.fleet.read()
-        return position[0], velocity[0]
-
     def read_platform(self) -> tuple[np.ndarray, np.ndarray]:
         """World position (m) and velocity (m/s) of the platform's top centre now, float32."""
         position, velocity = self.fleet.read_platforms()
         return position[0], velocity[0]
 
-    @property
-    def platform_collision(self) -> bool:
-        """Whether the platform is solid: then a foot's contact with it is a touchdown (``Stepper``'s
-        ``contact_touchdown``, as the fleet evaluators count it)."""
-        return self.fleet.platform_collision
-
-    @property
-    def platform_contact(self) -> bool:
-        """Whether a foot touched the platform during the last step."""
-        return bool(self.fleet.platform_contact[0])
-
     def set_vehicle(self, iris: IrisParams) -> None:
         self.fleet.set_vehicles([iris])
-
-    def close(self) -> None:
-        self.fleet.close()
 
 
 def film(

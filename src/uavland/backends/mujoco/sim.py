@@ -275,7 +275,33 @@ class MujocoFleet:
                 self.peak_platform_force[i] = max(self.peak_platform_force[i], abs(self._force[0]))
 
 
-class MujocoBackend:
+class OneVehicle:
+    """What a backend of one vehicle on a one-vehicle fleet (``self.fleet``, a ``MujocoFleet``)
+    answers from the fleet: ``MujocoBackend``'s and the moving task's
+    (``uavland.envs.moving_mujoco.MovingPlatformBackend``)."""
+
+    fleet: MujocoFleet
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        position, velocity = self.fleet.read()
+        return position[0], velocity[0]
+
+    @property
+    def platform_collision(self) -> bool:
+        """Whether the platform is solid: then a foot's contact with it is a touchdown (``Stepper``'s
+        ``contact_touchdown``, as the fleet evaluators count it)."""
+        return self.fleet.platform_collision
+
+    @property
+    def platform_contact(self) -> bool:
+        """Whether a foot touched the platform during the last step."""
+        return bool(self.fleet.platform_contact[0])
+
+    def close(self) -> None:
+        self.fleet.close()
+
+
+class MujocoBackend(OneVehicle):
     """One iris in MuJoCo behind the ``Backend`` interface (``LandingEnv(backend="mujoco")``).
 
     Keyword options (``backend_options``): ``platform_collision`` (default False), ``sim``
@@ -295,26 +321,9 @@ class MujocoBackend:
         force = None if external_force is None else np.asarray(external_force)[None]
         self.fleet.step(np.asarray(velocity_setpoint)[None], armed=armed, external_force=force)
 
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        position, velocity = self.fleet.read()
-        return position[0], velocity[0]
-
-    @property
-    def platform_collision(self) -> bool:
-        """Whether the platform is solid: then a foot's contact with it is a touchdown (``Stepper``'s
-        ``contact_touchdown``, as the fleet evaluators count it)."""
-        return self.fleet.platform_collision
-
-    @property
-    def platform_contact(self) -> bool:
-        """Whether a foot touched the platform during the last step."""
-        return bool(self.fleet.platform_contact[0])
-
     @property
     def peak_platform_force(self) -> float:
         """Largest normal force of the platform on the feet since reset, N (the landing's impact;
         0 unless ``platform_collision``)."""
         return float(self.fleet.peak_platform_force[0])
 
-    def close(self) -> None:
-        self.fleet.close()
