@@ -294,7 +294,7 @@ def test_compare_tests_a_learners_final_policy_as_eval_would():
     """A learner's realism test is its final policy as ``uavland eval --realism`` flies the
     deployed ``policy.npz`` (the numpy actor of the same weights)."""
     from uavland import evaluation
-    from uavland.agents import evaluate, run
+    from uavland.agents import run
     from uavland.experiments import runs
 
     schedule = runs.Schedule(episodes=8, eval_every=8, eval_episodes=100)
@@ -306,6 +306,6 @@ def test_compare_tests_a_learners_final_policy_as_eval_would():
     params = replace(functional.EnvParams(), realism=rl.SITL)
     key = jax.random.PRNGKey(1)
     starts = evaluation.default_starts(params, key, 100)
-    expected = evaluate._fly_keyed(deployed, params, starts, evaluation.condition_keys(key, 100))
+    expected = run.fly(deployed, params, starts, keys=evaluation.condition_keys(key, 100))
     assert result.realism_tests["sitl"] == pytest.approx(evaluation.summarize(expected), abs=1e-5)
     assert set(result.realism_tests) == {"sitl"} and result.config["realism"] == "off"

@@ -8,14 +8,12 @@ on MuJoCo (``uavland.transfer``, docs/mujoco.md)."""
 from __future__ import annotations
 
 import dataclasses
-import functools
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 
 from uavland import baselines, evaluation, policy
-from uavland.agents import fast, networks, run
+from uavland.agents import fast, run
 from uavland.envs.tasks import ENV_IDS
 from uavland.struct import replace
 from uavland.task import realism as rl
@@ -70,28 +68,6 @@ def evaluate_run(
     params = replace(params, realism=preset)
     keys = evaluation.condition_keys(jax.random.PRNGKey(seed), episodes)
     return {
-        name: evaluation.summarize(_fly_keyed(pol, params, starts, keys)) for name, pol in policies.items()
+        name: evaluation.summarize(run.fly(pol, params, starts, keys=keys)) for name, pol in policies.items()
     }
 
-
-@functools.cache
-def _keyed_rollouts():
-    """``evaluation.rollout`` with per-episode condition keys, compiled once per policy kind (the
-    trained actor's weights are arguments; a baseline is hashable)."""
-
-    def actor(layers, params, starts, keys):
-        act = lambda obs: jnp.tanh(networks.mlp_apply(layers, obs))  # noqa: E731 - as run.fly's
-        return evaluation.rollout(act, params, starts, keys=keys)
-
-    def fixed(act, params, starts, keys):
-        return evaluation.rollout(act, params, starts, keys=keys)
-
-    return jax.jit(actor), jax.jit(fixed, static_argnums=0)
-
-
-def _fly_keyed(pol, params, starts, keys):
-    actor, fixed = _keyed_rollouts()
-    if isinstance(pol, policy.Policy):
-        layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in pol.layers]
-        return actor(layers, params, starts, keys)
-    return fixed(pol, params, starts, keys)

@@ -89,23 +89,25 @@ def to_policy(config: TrainConfig, agent, episodes: int) -> deploy.Policy:
 
 
 @partial(jax.jit, static_argnums=(3,))
-def _fly_actor(layers, params, starts, record: bool):
-    return evaluation.rollout(lambda obs: jnp.tanh(networks.mlp_apply(layers, obs)), params, starts, record)
+def _fly_actor(layers, params, starts, record: bool, keys):
+    act = lambda obs: jnp.tanh(networks.mlp_apply(layers, obs))  # noqa: E731
+    return evaluation.rollout(act, params, starts, record, keys)
 
 
 @partial(jax.jit, static_argnums=(0, 3))
-def _fly_fixed(policy, params, starts, record: bool):
-    return evaluation.rollout(policy, params, starts, record)
+def _fly_fixed(policy, params, starts, record: bool, keys):
+    return evaluation.rollout(policy, params, starts, record, keys)
 
 
-def fly(policy, params, starts, record_trajectory: bool = False):
+def fly(policy, params, starts, record_trajectory: bool = False, keys=None):
     """``uavland.evaluation.rollout`` compiled once per policy kind and shape: a numpy ``Policy``
     (its weights are arguments, so any trained actor of that size reuses the compilation) or a
-    hashable JAX policy (the baselines)."""
+    hashable JAX policy (the baselines). ``keys``: each episode's condition key (realism's draws,
+    ``evaluation.condition_keys``), the same for every policy flown from them."""
     if isinstance(policy, deploy.Policy):
         layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in policy.layers]
-        return _fly_actor(layers, params, starts, record_trajectory)
-    return _fly_fixed(policy, params, starts, record_trajectory)
+        return _fly_actor(layers, params, starts, record_trajectory, keys)
+    return _fly_fixed(policy, params, starts, record_trajectory, keys)
 
 
 def save_policy(directory: Path, policy: deploy.Policy, filename: str = deploy.FILENAME) -> None:
