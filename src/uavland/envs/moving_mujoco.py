@@ -29,7 +29,6 @@ from uavland.evaluation import Episodes
 from uavland.task import landing, stepping
 from uavland.task import moving_platform as mp
 from uavland.task.moving_stepping import MovingStepper
-from uavland.vehicle.iris import IrisParams
 
 #: Seconds filmed after a touchdown by ``film`` (the deck moves on, carrying a landed vehicle).
 CARRY_SECONDS = 1.5
@@ -258,9 +257,6 @@ class MovingPlatformBackend(OneVehicle):
         """World position (m) and velocity (m/s) of the platform's top centre now, float32."""
         position, velocity = self.fleet.read_platforms()
         return position[0], velocity[0]
-
-    def set_vehicle(self, iris: IrisParams) -> None:
-        self.fleet.set_vehicles([iris])
 
 
 def film(
