@@ -326,4 +326,3 @@ class MujocoBackend(OneVehicle):
         """Largest normal force of the platform on the feet since reset, N (the landing's impact;
         0 unless ``platform_collision``)."""
         return float(self.fleet.peak_platform_force[0])
-
