@@ -185,10 +185,11 @@ def _fly(policy, fleet, starts, keys, task: landing.LandingParams, r: dr.Randomi
         starts = np.concatenate([starts, np.repeat(starts[:1], n - k, axis=0)])
         keys = list(keys) + [keys[0]] * (n - k)
     f = _randomization_functions(r, fleet.control_dt)
-    collision = stepping.counts_contact(fleet)
-    # A gear contact is the touchdown, also when a tilted vehicle strikes the platform with one
-    # foot while its body origin is still above the touchdown height.
-    stepper = stepping.Stepper(task, fleet, batched=True, contact_touchdown=collision)
+    # On a solid platform a gear contact is the touchdown (Stepper's default), also when a tilted
+    # vehicle strikes the platform with one foot while its body origin is still above the
+    # touchdown height.
+    stepper = stepping.Stepper(task, fleet, batched=True)
+    collision = stepper.contact_touchdown
     iris = fleet.sim.iris if isinstance(fleet, MujocoFleet) else IrisParams()
     conditions = f.sample(iris, jnp.stack(keys)) if r.enabled else None
     irises = None  # batched: the episodes' vehicles, where they are drawn

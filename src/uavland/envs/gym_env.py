@@ -210,9 +210,7 @@ class LandingEnv(gym.Env):
         self.action_space = action_space()
         self.backend = _make_backend(backend, backend_options or {})
         #: On a backend: its episode steps (``uavland.task.stepping``); None on the embedded simulator.
-        self._stepper = None if self.backend is None else stepping.Stepper(
-            self.task, self.backend, contact_touchdown=stepping.counts_contact(self.backend)
-        )
+        self._stepper = None if self.backend is None else stepping.Stepper(self.task, self.backend)
         self._key = jax.random.PRNGKey(0)
         #: The episode's ``functional.EnvState`` on every backend (on one but the embedded
         #: simulator its ``sim`` is None: the vehicle's state is the backend's).

@@ -27,7 +27,7 @@ from uavland.envs import moving
 from uavland.envs.gym_env import LandingEnv, task_params
 from uavland.envs.vector import LandingVectorEnv
 from uavland.struct import from_mapping
-from uavland.task import landing, moving_stepping, stepping
+from uavland.task import landing, moving_stepping
 from uavland.task import moving_platform as mp
 from uavland.task import randomization as dr
 
@@ -74,9 +74,7 @@ class MovingPlatformEnv(LandingEnv):
             raise
         self.params = env_params(self.params.task, self.params.randomization, motion)
         if self.backend is not None:  # the moving task's step on the backend (module docstring)
-            self._stepper = moving_stepping.MovingStepper(
-                self.task, self.backend, contact_touchdown=stepping.counts_contact(self.backend)
-            )
+            self._stepper = moving_stepping.MovingStepper(self.task, self.backend)
 
     @property
     def platform_position(self) -> np.ndarray:

@@ -26,7 +26,7 @@ from uavland.backends.mujoco.moving import MovingPlatformFleet
 from uavland.backends.mujoco.sim import MujocoFleet, OneVehicle
 from uavland.envs import moving
 from uavland.evaluation import Episodes
-from uavland.task import landing, stepping
+from uavland.task import landing
 from uavland.task import moving_platform as mp
 from uavland.task.moving_stepping import MovingStepper
 
@@ -85,6 +85,10 @@ class _DrivenFleet:
 
     def read_platform(self):
         return self.deck.position, self.deck.velocity
+
+    @property
+    def platform_collision(self) -> bool:
+        return self.fleet.platform_collision
 
     @property
     def platform_contact(self) -> np.ndarray:
@@ -159,9 +163,8 @@ def _fly(policy, fleet: MovingPlatformFleet, starts, task, motion, on_substep, c
         starts = np.concatenate([starts, np.repeat(starts[:1], n - k, axis=0)])
     f = _decks(task, motion, fleet.control_dt)
     driven = _DrivenFleet(fleet, f)
-    # With the deck colliding, a foot on it is a touchdown (as transfer.evaluate_on_backend).
-    stepper = MovingStepper(task, driven, sink_rate=fleet.sim.px4.z_vel_max_down, batched=True,
-                            contact_touchdown=stepping.counts_contact(fleet))  # fmt: skip
+    # With the deck colliding, a foot on it is a touchdown (stepping.counts_contact).
+    stepper = MovingStepper(task, driven, sink_rate=fleet.sim.px4.z_vel_max_down, batched=True)
     fleet.set_vehicles([fleet.sim.iris] * n)
     state, obs = stepper.reset(starts)
     feed_forward = getattr(policy, "uses_platform_velocity", False)

@@ -78,7 +78,7 @@ class MovingStepper(Stepper):
     (the backend's ``platform_contact``) is a touchdown, as ``Stepper``'s."""
 
     def __init__(self, task: landing.LandingParams, backend: Backend, sink_rate: float = SINK_RATE,
-                 batched: bool = False, contact_touchdown: bool = False):  # fmt: skip
+                 batched: bool = False, contact_touchdown: bool | None = None):  # fmt: skip
         if not has_platform(backend):
             raise ValueError(
                 f"uavland/MovingPlatform-v0 needs a backend that reports its platform (read_platform()); "

@@ -97,10 +97,10 @@ def python_info(info: dict) -> dict:
 
 
 def counts_contact(backend) -> bool:
-    """Whether ``Stepper(..., contact_touchdown=...)`` should count a foot's contact with the
-    platform on ``backend`` as a touchdown: where the backend's platform is solid (MuJoCo's
-    ``platform_collision``), as ``transfer.evaluate_on_backend`` and the moving task's
-    ``evaluate_moving`` count it."""
+    """Whether a foot's contact with the platform on ``backend`` is a touchdown: where the
+    backend's platform is solid (MuJoCo's ``platform_collision``). ``Stepper``'s default, so the
+    Gymnasium envs and the fleet evaluators (``transfer.evaluate_on_backend``, the moving task's
+    ``evaluate_moving``) count it alike."""
     return bool(getattr(backend, "platform_collision", False))
 
 
@@ -111,7 +111,8 @@ class Stepper:
     task's state, ``advance``/``step`` take it and give the next one (``Transition.state``).
 
     ``contact_touchdown``: a gear contact with the platform during a step (the backend's
-    ``platform_contact``: MuJoCo with ``platform_collision``) is a touchdown.
+    ``platform_contact``) is a touchdown; default (None): where the platform is solid
+    (``counts_contact``: MuJoCo with ``platform_collision``).
 
     A task of its own on the same path overrides ``compile`` (its ``Compiled`` functions) and
     ``measure`` (what they read from the backend)."""
@@ -119,9 +120,9 @@ class Stepper:
     compile = staticmethod(_compiled)
 
     def __init__(self, task: landing.LandingParams, backend: Backend, batched: bool = False,
-                 contact_touchdown: bool = False):  # fmt: skip
+                 contact_touchdown: bool | None = None):  # fmt: skip
         self.task, self.backend, self.batched = task, backend, batched
-        self.contact_touchdown = contact_touchdown
+        self.contact_touchdown = counts_contact(backend) if contact_touchdown is None else contact_touchdown
         self._f = self.compile(task, batched)
 
     def measure(self) -> tuple:
