@@ -29,9 +29,13 @@ from uavland.vehicle.geometry import Vec3
 from uavland.vehicle.iris import IrisParams
 
 
-@pytree_dataclass
+@pytree_dataclass(static=("ca_rotor_px", "ca_rotor_py", "ca_rotor_km"))
 class PX4Params:
-    """PX4-Autopilot default parameters (PX4 parameter name in capitals beside each field)."""
+    """PX4-Autopilot default parameters (PX4 parameter name in capitals beside each field).
+
+    The rotor geometry (``ca_rotor_*``) is static, a compile-time constant as on PX4 (the
+    allocation matrix is computed once from the airframe): ``mixer_matrix`` then folds into every
+    compiled step instead of being recomputed from traced values."""
 
     xy_vel_p: float = 1.8  # MPC_XY_VEL_P_ACC, (m/s^2) / (m/s)
     xy_vel_i: float = 0.4  # MPC_XY_VEL_I_ACC
