@@ -176,8 +176,8 @@ def control_step(
     (world frame, N; default none) is held on the body for the whole step (wind).
     ``held_setpoint`` (default none) is flown instead of ``velocity_sp`` for the step's first
     ``hold_substeps`` physics steps: a setpoint that arrives late (``uavland.task.realism``)."""
-    # With concrete parameters (a step compiled for fixed SimParams) the mixer's pseudo-inverse
-    # is computed once while tracing and becomes a constant; with traced ones it is computed here.
+    # The rotor geometry is static (PX4Params), so the mixer's pseudo-inverse is computed once
+    # while tracing and becomes a constant, also where the other parameters are traced.
     with jax.ensure_compile_time_eval():
         mixer = px4.mixer_matrix(params.px4)
     velocity_sp = Vec3.of(jnp.asarray(velocity_sp, dtype=jnp.float32))
