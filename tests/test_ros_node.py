@@ -180,18 +180,29 @@ def test_lockstep_reset_flies_back_and_holds(lockstep_sim):
 
     clock = []
     sub = rospy.Subscriber("/clock", Clock, lambda m: clock.append(m.clock.to_sec()), queue_size=1000)
+
+    def settled_clock():
+        # The lockstep clock moves only while the env steps it, but its last /clock message can
+        # reach this subscriber after the step returns (two test processes load the machine).
+        n = -1
+        deadline = time.monotonic() + 5.0
+        while len(clock) != n and time.monotonic() < deadline:
+            n = len(clock)
+            time.sleep(0.25)
+        return clock[-1]
+
     env = LandingEnv(backend="ros", backend_options=dict(**LOCKSTEP, reset="fly"))
     try:
         start = np.array([1.0, 1.0, 3.0], np.float32)
         run_episode(env, [-1.0, 2.0, 3.0], lambda obs: np.zeros(2, np.float32))
-        t_end = clock[-1]
+        t_end = settled_clock()
         obs, _ = env.reset(options={"start": start})
-        flown = clock[-1] - t_end
+        flown = settled_clock() - t_end
         assert flown >= 2.0, "a reset that flies back takes simulated seconds, not a jump"
         position = obs[:3] + np.array(env.task.platform_center)
         assert np.linalg.norm(position - start) <= 0.15 and np.linalg.norm(obs[3:]) <= 0.15
         obs2, *_ = env.step(np.zeros(2, np.float32))
-        assert abs(clock[-1] - t_end - flown - 0.1) < 1e-6  # one step = 0.1 s of simulated time
+        assert abs(settled_clock() - t_end - flown - 0.1) < 1e-6  # one step = 0.1 s of simulated time
     finally:
         env.close()
         sub.unregister()
