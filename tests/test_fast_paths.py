@@ -58,3 +58,32 @@ def test_gym_step_equals_functional_step():
         assert obs.dtype == np.float32 and obs.shape == (6,)
         if terminated or truncated:
             break
+
+
+def _primitives(jaxpr):
+    for eqn in jaxpr.eqns:
+        yield eqn.primitive.name
+        for value in eqn.params.values():
+            for sub in value if isinstance(value, (tuple, list)) else (value,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    yield from _primitives(inner)
+
+
+def test_the_mixer_is_a_constant_where_the_parameters_are_traced():
+    """The rotor geometry is static, so a step with its SimParams traced (``uavland eval``'s
+    flights, a drawn vehicle) holds no pseudo-inverse: computed in the program, it had cost most
+    of a rollout's compilation (docs/performance.md)."""
+    state = embedded.hover_at(PARAMS, jnp.zeros(3))
+    traced = jax.make_jaxpr(embedded.control_step)(PARAMS, state, jnp.zeros(3, jnp.float32))
+    names = set(_primitives(traced.jaxpr))
+    assert "scan" in names and "svd" not in names and "dot_general" not in names
+
+
+def test_rotor_geometry_must_be_four_concrete_numbers():
+    moved = px4.PX4Params(ca_rotor_px=np.array([0.2, -0.2, 0.2, -0.2]))
+    assert moved.ca_rotor_px == (0.2, -0.2, 0.2, -0.2) and hash(moved.ca_rotor_px)
+    with pytest.raises(ValueError, match=r"PX4Params.ca_rotor_km must be 4 numbers .* got \(0.05, 0.05\)"):
+        px4.PX4Params(ca_rotor_km=(0.05, 0.05))
+    with pytest.raises(ValueError, match="PX4Params.ca_rotor_py must be 4 numbers"):
+        jax.jit(lambda y: px4.PX4Params(ca_rotor_py=y).ca_rotor_py)(jnp.zeros(4))

@@ -28,8 +28,11 @@ from uavland.vehicle import geometry
 from uavland.vehicle.geometry import Vec3
 from uavland.vehicle.iris import IrisParams
 
+#: PX4Params' rotor geometry: static fields, compile-time constants (see PX4Params).
+_ROTOR_GEOMETRY = ("ca_rotor_px", "ca_rotor_py", "ca_rotor_km")
 
-@pytree_dataclass(static=("ca_rotor_px", "ca_rotor_py", "ca_rotor_km"))
+
+@pytree_dataclass(static=_ROTOR_GEOMETRY)
 class PX4Params:
     """PX4-Autopilot default parameters (PX4 parameter name in capitals beside each field).
 
@@ -68,6 +71,20 @@ class PX4Params:
     ca_rotor_px: tuple[float, float, float, float] = (0.1515, -0.1515, 0.1515, -0.1515)  # CA_ROTOR0..3_PX, m
     ca_rotor_py: tuple[float, float, float, float] = (0.245, -0.1875, -0.245, 0.1875)  # CA_ROTOR0..3_PY, m
     ca_rotor_km: tuple[float, float, float, float] = (0.05, 0.05, -0.05, -0.05)  # CA_ROTOR0..3_KM (+ ccw)
+
+    def __post_init__(self):
+        for name in _ROTOR_GEOMETRY:
+            value = getattr(self, name)
+            try:
+                rotors = tuple(float(v) for v in value)
+            except (TypeError, ValueError):  # not numbers, or traced (a TypeError)
+                rotors = ()
+            if len(rotors) != 4:
+                raise ValueError(
+                    f"PX4Params.{name} must be 4 numbers (the rotor geometry is a compile-time "
+                    f"constant, not traced), got {value!r}"
+                )
+            object.__setattr__(self, name, rotors)
 
 
 @pytree_dataclass
