@@ -15,3 +15,26 @@ from __future__ import annotations
 from uavland.cli.main import enable_compilation_cache
 
 enable_compilation_cache()
+
+
+#: The README's command runs the files in two processes (``-n 2 --dist loadfile``), each file whole
+#: in one of them, handed out in collection order. The longest go first, so that the short ones
+#: fill in at the end and the two processes finish together, alternating the compile-bound files
+#: with the ROS and MAVLink ones (real time: they mostly wait), so that those overlap the others.
+#: Seconds in one process from an empty compilation cache at dc314bc: 99, 61, 96, 72, 77, 52, 71,
+#: 45 (of 767 for all the files).
+LONGEST_FIRST = (
+    "test_realism.py",
+    "test_ros_node.py",
+    "test_agents.py",
+    "test_mavlink.py",
+    "test_agents_run.py",
+    "test_ros_faults.py",
+    "test_moving.py",
+    "test_mujoco.py",
+)
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest as collected

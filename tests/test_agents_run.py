@@ -183,13 +183,10 @@ def test_cli_eval_plot_and_onnx_export(sac_run, tmp_path, capsys):
 
 
 def test_any_positive_number_of_episodes_trains_with_a_last_evaluation_at_the_end(tmp_path):
-    """150 = 18 blocks of 8 and one of 6, whose last round flies 2 of the 4 vehicles."""
+    """150 = 18 blocks of 8 and one of 6, whose last round flies 2 of the 4 vehicles. (The CI
+    run's config, so the 8-episode block is the fixture's compiled program.)"""
     out = tmp_path / "odd"
-    small = config.default_config("td3", episodes=14, eval_episodes=10)
-    small = dataclasses.replace(
-        small, agent=dataclasses.replace(small.agent, hidden_sizes=(16,), batch_size=32)
-    )
-    summary = run.train(small, out, progress=False)
+    summary = run.train(ci_config(episodes=14), out, progress=False)
     episodes = [json.loads(line)["episode"] for line in (out / "episodes.jsonl").read_text().splitlines()]
     evaluations = [
         json.loads(line)["episode"] for line in (out / "evaluations.jsonl").read_text().splitlines()
