@@ -12,7 +12,22 @@ compiler would have produced again, so no result changes.
 
 from __future__ import annotations
 
-from uavland.cli.main import enable_compilation_cache
+import os
+
+#: Under the README's ``-n 2`` each pytest-xdist worker keeps its own share of the cores (one each
+#: on a 2-core machine), set before JAX starts its thread pools: two processes that each spread
+#: XLA's threads over both cores slowed each other's tests about 2x, while one XLA process on one
+#: core ran a training block in 0.11 s against 0.19 s on two (the same bits: XLA sizes its pools
+#: from the affinity; children such as the sim-nodes inherit it).
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")  # "gw0", "gw1", ...
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _WORKER.startswith("gw") and _WORKERS > 1 and hasattr(os, "sched_setaffinity"):
+    _cores = sorted(os.sched_getaffinity(0))
+    _share = _cores[int(_WORKER[2:]) % _WORKERS :: _WORKERS]
+    if _share:
+        os.sched_setaffinity(0, _share)
+
+from uavland.cli.main import enable_compilation_cache  # noqa: E402 - after the affinity
 
 enable_compilation_cache()
 

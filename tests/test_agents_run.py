@@ -26,7 +26,7 @@ CI_EPISODES = 112
 
 
 def ci_config(**changes) -> config.TrainConfig:
-    return config.default_config("sac", episodes=CI_EPISODES, **changes)
+    return config.default_config("sac", **{"episodes": CI_EPISODES, **changes})
 
 
 @pytest.fixture(scope="module")
