@@ -82,7 +82,9 @@ def test_the_mixer_is_a_constant_where_the_parameters_are_traced():
 
 def test_rotor_geometry_must_be_four_concrete_numbers():
     moved = px4.PX4Params(ca_rotor_px=np.array([0.2, -0.2, 0.2, -0.2]))
-    assert moved.ca_rotor_px == (0.2, -0.2, 0.2, -0.2) and hash(moved.ca_rotor_px)
+    assert moved.ca_rotor_px == (0.2, -0.2, 0.2, -0.2)
+    # stored hashable, so jit takes it as a static part of the parameters
+    np.testing.assert_allclose(jax.jit(px4.mixer_matrix)(moved), px4.mixer_matrix(moved), rtol=1e-6)
     with pytest.raises(ValueError, match=r"PX4Params.ca_rotor_km must be 4 numbers .* got \(0.05, 0.05\)"):
         px4.PX4Params(ca_rotor_km=(0.05, 0.05))
     with pytest.raises(ValueError, match="PX4Params.ca_rotor_py must be 4 numbers"):
